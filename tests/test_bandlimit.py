@@ -16,6 +16,7 @@ import pytest
 import texgraph
 from texgraph import noise
 from texgraph.engine import Engine
+from texgraph.kernels.noise import ABS_MEAN3, SQ_MEAN3
 from texgraph.renderer import load_scene, render_scene
 
 RECEDING_PLANE = {"geometry": "plane", "camera": {"position": [0.0, -1.7, 0.5],
@@ -202,16 +203,7 @@ def _closer(node_type, params, where):
     assert e_auto < e_off, (node_type, where, e_auto, e_off)
 
 
-MARBLE_PHASE = ("known limitation, measured: marble's turbulence sits inside a sine, so the "
-                "kept octaves still bend the vein phase faster than the pixel can show near "
-                "the receding plane's horizon; with the dropped octaves' spread folded into the "
-                "vein amplitude band limiting is about neutral there (RMSE 0.125 vs 0.124 "
-                "point-sampled) while it wins 6x on the distant sphere; a phase-gradient "
-                "estimate over-attenuated (0.157). Use supersample for such views")
-KNOWN = {("marble", "plane"): MARBLE_PHASE}
-CASES = [pytest.param(t, p, where, id=f"{t}-{where}",
-                      marks=[pytest.mark.xfail(strict=True, reason=KNOWN[t, where])]
-                      if (t, where) in KNOWN else [])
+CASES = [pytest.param(t, p, where, id=f"{t}-{where}")
          for where in ("sphere", "plane", "bake")
          for t, p in {**FRACTALS, **PATTERNS}.items()]
 
@@ -219,3 +211,73 @@ CASES = [pytest.param(t, p, where, id=f"{t}-{where}",
 @pytest.mark.parametrize("node_type,params,where", CASES)
 def test_band_limited_is_closer_to_the_256spp_reference(node_type, params, where):
     _closer(node_type, params, where)
+
+
+# --- marble's vein filter against its formula ------------------------------------------------
+
+def _marble_reference(ctx, s, octaves=8.0, freq=5.0, amp=4.0, cut=2.0, grad2=1.5):
+    """kernels/pattern.py ``marble`` written out in float64 NumPy (direction x, lacunarity 2,
+    gain 0.5, so (gain lacunarity)^2 = 1 and the kept octaves' slope variance is n); Var |n|
+    from the measured E|n| and E[n^2] the turbulence fades to."""
+    var_abs = SQ_MEAN3 - ABS_MEAN3 ** 2
+    q = ctx.p * s
+    fw = ctx.dp_width.astype(np.float64) * s * cut
+    t = noise.turbulence3(q, octaves=octaves, footprint=fw, precision="double")
+    dx = ctx.duv_dx.astype(np.float64)
+    dy = ctx.duv_dy.astype(np.float64)
+    du, dv = ctx.dpdu.astype(np.float64), ctx.dpdv.astype(np.float64)
+    qx = (du * dx[:, :1] + dv * dx[:, 1:]) * s
+    qy = (du * dy[:, :1] + dv * dy[:, 1:]) * s
+    n = np.clip(1.0 - np.log2(np.where(fw > 0, fw, 1.0)), 0.0, octaves)
+    n = np.where(fw > 0, n, octaves)
+    len2 = (qx ** 2).sum(1) + (qy ** 2).sum(1)
+    kb = np.sinc(freq * qx[:, 0] / 2 / np.pi) * np.sinc(freq * qy[:, 0] / 2 / np.pi)
+    none = len2 == 0  # no tangents: the footprint stands in for both axes
+    kb = np.where(none, np.sinc(freq * fw / 2 / np.pi), kb)
+    len2 = np.where(none, fw * fw, len2)
+    dropped = (0.25 ** n - 0.25 ** octaves) / 0.75
+    s2 = amp ** 2 * (var_abs * dropped + grad2 * n * len2 / 36.0)
+    return 0.5 + 0.5 * np.sin(freq * q[:, 0] + amp * t) * kb * np.exp(-0.5 * s2)
+
+
+def test_marble_filter_is_its_formula_in_previews_bakes_and_bare_points():
+    g = graph("marble", "auto", FRACTALS["marble"])
+    rec = Recorder()
+    render_scene(load_scene(RECEDING_PLANE), 64, 48, rec)
+    ctxs = {"preview": rec.ctxs[0], "bake": texgraph.context.grid_context(33, 17)}
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(-3, 3, (500, 3))
+    ctxs["points"] = texgraph.context.points_context(pts[:, :2], pts, dp_width=np.full(
+        500, 0.02))  # footprint without tangents
+    for name, ctx in ctxs.items():
+        got = texgraph.evaluate(g, ctx, ["emission"], engine=Engine())[0]["emission"][:, 0]
+        ref = _marble_reference(ctx, 8.0)
+        assert np.abs(got - ref).max() < 2e-5, name
+        assert np.abs(ref - _marble_reference(ctx, 8.0, cut=1e-9)).max() > 1e-3, name
+
+
+def test_marble_bake_equals_the_same_samples_as_plain_points():
+    """The bake path computes one filter factor for its broadcast footprint; the per-sample
+    path must agree on the same samples."""
+    g = graph("marble", "auto", FRACTALS["marble"])
+    ctx = texgraph.context.grid_context(24, 20)
+    flat = texgraph.context.points_context(
+        ctx.uv, ctx.p, duv_dx=np.array(ctx.duv_dx), duv_dy=np.array(ctx.duv_dy),
+        dp_width=np.array(ctx.dp_width), dpdu=np.array(ctx.dpdu), dpdv=np.array(ctx.dpdv))
+    a, b = (texgraph.evaluate(g, c, ["emission"], engine=Engine())[0]["emission"]
+            for c in (ctx, flat))
+    np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_marble_beyond_the_fast_sine_range_uses_libm():
+    """Phases past fastmath.SIN_LIMIT (huge coordinates) take np.sin: still the formula."""
+    from texgraph.kernels.fastmath import SIN_LIMIT
+
+    p = np.array([[1e8, 2.5e7, -3e6], [-7e7, 1.0, 2.0], [0.3, 0.2, 0.1]])
+    ctx = texgraph.context.points_context(p[:, :2], p)
+    g = graph("marble", "off", FRACTALS["marble"])
+    got = texgraph.evaluate(g, ctx, ["emission"], engine=Engine())[0]["emission"][:, 0]
+    q = p * 8.0
+    phase = 5.0 * q[:, 0] + 4.0 * noise.turbulence3(q, octaves=8.0, precision="double")
+    assert (np.abs(phase[:2]) > SIN_LIMIT).all()
+    np.testing.assert_allclose(got, 0.5 + 0.5 * np.sin(phase), atol=2e-5)

@@ -45,6 +45,7 @@ import math
 import numpy as np
 from numba import njit
 
+from . import fastmath
 from .lowlevel import gfield, lut, stack_array
 
 BLOCK = 256
@@ -265,14 +266,16 @@ def prepare(fw, b0, m, inv_log_lac, na, F):
         for j in range(m):
             na[j] = F(c)
         return c, c
-    low, top = 99.0, -1.0
+    fwb = fw[b0:b0 + m]  # indexed from 0: no wrap-around selects, so the loop vectorises
     for j in range(m):
-        d = np.float64(fw[b0 + j])
-        c = min(max((1.0 - math.log2(d)) * inv_log_lac if d > 0 else 99.0, -1.0), 99.0)
-        na[j] = F(c)
-        low = min(low, c)
-        top = max(top, c)
-    return low, top
+        d = np.float64(fwb[j])
+        c = (1.0 - fastmath.log2(min(max(d, 1e-300), 1e300))) * inv_log_lac
+        na[j] = F(min(max(c if d > 0 else 99.0, -1.0), 99.0))
+    low, top = F(99.0), F(-1.0)
+    for j in range(m):
+        low = min(low, na[j])
+        top = max(top, na[j])
+    return np.float64(low), np.float64(top)
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
@@ -315,6 +318,10 @@ def combine(mode, m, o, ncomp, low, n, amp, na, aa, acc, prev, offset, feedback,
     if mode == FBM and low >= o + 1.0:  # the common case: no footprint fade at all
         for j in range(m):
             acc[j] += amp * n[j]
+    elif mode == TURBULENCE and o >= ncomp:  # faded out for the whole block: its mean
+        c = amp * mean_abs
+        for j in range(m):
+            acc[j] += c
     elif mode != FBM or o < ncomp:
         fade_weights(m, o, ncomp, low, na, aa, F)
         accumulate(mode, m, o, n, amp, aa, acc, prev, offset, feedback, mean_abs, mean_r, F)

@@ -1,4 +1,5 @@
-"""Regular patterns with box-filtered closed forms: checker, bricks, gradient.
+"""Regular patterns with box-filtered closed forms: checker, bricks, gradient; and marble's
+filtered sine (see ``marble``).
 
 Each kernel takes pattern-space points q (N, 3) float64 and per-sample box widths in the same
 units -- (N, 3) float64 for checker/bricks (one width per axis), (N,) for gradient (along t).
@@ -14,10 +15,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import fastmath as fm
+from .lowlevel import lut, stack_array
+
 MAX_ROWS = 64
+BLOCK = 256
 _TINY = 1e-12
 _BIG = 1e15  # coordinates and widths are clamped here (NaN -> 0) so results stay finite
 _M32 = 0xFFFFFFFF
+_LN2 = 0.6931471805599453
 
 
 @njit(forceinline=True, nogil=True)
@@ -169,23 +175,121 @@ def gradient(lo, hi, q, w, kind, repeat, out):
         out[i] = np.float32(min(max(v, 0.0), 1.0))
 
 
-@njit(cache=True, nogil=True)
-def vein_filter(lo, hi, fw, freq, amp2var, inv_log_lac, g2, octaves, out):
-    """Marble's vein amplitude under a footprint fw (pattern units, (N,) or (1,)):
-    sin(x)/x with x = freq fw / 2 (the box filter of the base sinusoid) times
-    exp(-s2 / 2), s2 = amp2var * sum of g2**i over the octaves the footprint drops, i >= n,
-    n = (1 - log2 fw) / log2 lacunarity (the fractal kernels' octave count)."""
-    uniform = fw.shape[0] == 1
-    for i in range(lo, hi):
-        d = np.float64(fw[0] if uniform else fw[i])
-        if not d > 0.0:
-            out[i] = np.float32(1.0)
-            continue
-        x = 0.5 * freq * d
-        k = np.sin(x) / x if x > 1e-6 else 1.0
-        a = min(max((1.0 - np.log2(d)) * inv_log_lac, 0.0), octaves)
-        if abs(1.0 - g2) < 1e-9:
-            dropped = octaves - a
+@njit(forceinline=True, nogil=True, error_model="numpy")
+def _axis(m, msq, lin, i, t0, t1, duv):
+    """The screen-axis step v = du t0[i] + dv t1[i], (du, dv) = duv[i] (object space;
+    clamped, NaN -> 0): returns (lin . v, |M v|^2), its length across the veins and its
+    squared pattern-space length (msq |v|^2 when M is msq**0.5 times a rotation, msq >= 0).
+    t0, t1, duv are flattened (N * 3,) and (N * 2,): ``lut`` reads them with affine 32-bit
+    offsets, which LLVM vectorises (2-D indexing there has runtime strides)."""
+    a, b = np.float64(lut(duv, 2 * i)), np.float64(lut(duv, 2 * i + 1))
+    vx = _c(a * lut(t0, 3 * i) + b * lut(t1, 3 * i))
+    vy = _c(a * lut(t0, 3 * i + 1) + b * lut(t1, 3 * i + 1))
+    vz = _c(a * lut(t0, 3 * i + 2) + b * lut(t1, 3 * i + 2))
+    mx = m[0, 0] * vx + m[0, 1] * vy + m[0, 2] * vz
+    my = m[1, 0] * vx + m[1, 1] * vy + m[1, 2] * vz
+    mz = m[2, 0] * vx + m[2, 1] * vy + m[2, 2] * vz
+    len2 = msq * (vx * vx + vy * vy + vz * vz) if msq >= 0.0 else mx * mx + my * my + mz * mz
+    return lin[0] * vx + lin[1] * vy + lin[2] * vz, len2
+
+
+@njit(forceinline=True, nogil=True, error_model="numpy")
+def _vein_inputs(i, m, msq, lin, fw, duv_dx, duv_dy, dpdu, dpdv):
+    """(d, ax, ay, len2) of sample i for ``_vein_k``; branch-free."""
+    a, la = _axis(m, msq, lin, i, dpdu, dpdv, duv_dx)
+    b, lb = _axis(m, msq, lin, i, dpdu, dpdv, duv_dy)
+    d = np.float64(lut(fw, i))
+    d = min(d, 1e30) if d > 0.0 else 0.0  # NaN -> 0: no footprint
+    t = la + lb > 0.0  # no tangents: the isotropic footprint stands in for both axes
+    return d, (a if t else d), (b if t else 0.0), (la + lb if t else d * d)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv, uniform, m,
+           inv_log_lac, octaves, g2, r2, var_abs, grad2, out):
+    """Marble 0.5 + 0.5 sin(phase) K with phase = freq (lin[:3] . p + lin[3]) + amp turb
+    (lin = d^T M, d . offset: the pattern-space coordinate across the veins).
+
+    K = 1 point-samples (``filt`` False). Otherwise K is the box filter of the sine over the
+    pixel, whose pattern-space edges are qx, qy = M dp/dx, M dp/dy (from the uv
+    differentials and tangents): the phase is taken as linear across the pixel, so the base
+    term gives sinc(freq (d . qx) / 2) sinc(freq (d . qy) / 2) -- anisotropic, unlike the
+    isotropic footprint, so veins across a receding plane's long axis stay sharp. The
+    turbulence's own phase is random: its kept octaves (n of them, the fractal kernels'
+    count for the footprint fw) add a Gaussian gradient of variance amp^2 grad2
+    sum_{i<n} r2^i (r2 = (gain lac)^2) per unit length, spread over the pixel as
+    (|qx|^2 + |qy|^2) / 36 (a box has variance 1/12, each axis sees a third of an isotropic
+    gradient); the dropped octaves (replaced by their mean in turb) add variance amp^2
+    var_abs sum_{n<=i<octaves} g2^i to the phase. A Gaussian phase spread s2 averages the
+    sine to sin(phase) exp(-s2 / 2). Without tangents (qx = qy = 0) the footprint fw stands
+    in for both axes. fw (N,) float32: the footprint in pattern units (0 = none); duv_dx,
+    duv_dy (N * 2,) and dpdu, dpdv (N * 3,) float32, flattened; with ``uniform`` they hold
+    one sample's values for all (a bake)."""
+    r2_one = abs(r2 - 1.0) < 1e-9
+    g2_one = abs(g2 - 1.0) < 1e-9
+    consts = (np.log2(max(g2, 1e-300)), np.log2(max(r2, 1e-300)), g2 ** octaves,
+              0.0 if g2_one else 1.0 / (1.0 - g2), 0.0 if r2_one else 1.0 / (r2 - 1.0))
+    msq = m[0, 0] ** 2 + m[1, 0] ** 2 + m[2, 0] ** 2  # M^T M = msq I for a scaled rotation
+    mtm = m.T @ m
+    if np.abs(mtm - msq * np.eye(3)).max() > 1e-9 * max(msq, 1e-300):
+        msq = -1.0
+    ph, res = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
+    ax, ay = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
+    l2, dd = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
+    args = (freq, amp, inv_log_lac, octaves, var_abs, grad2, consts)
+    k0 = 1.0
+    if filt and uniform:  # one footprint for all samples (a bake): one filter factor
+        d, a, b, len2 = _vein_inputs(0, m, msq, lin, fw, duv_dx, duv_dy, dpdu, dpdv)
+        k0 = _vein_k(d, a, b, len2, args, r2_one, g2_one)
+    for b0 in range(lo, hi, BLOCK):
+        nb = min(BLOCK, hi - b0)
+        # gather the strided (N, k) inputs into contiguous stack arrays, then run the
+        # transcendental part as straight loops over them, which LLVM vectorises
+        for j in range(nb):
+            i = b0 + j
+            x, y, z = _c(p[i, 0]), _c(p[i, 1]), _c(p[i, 2])
+            ph[j] = freq * (lin[0] * x + lin[1] * y + lin[2] * z + lin[3]) + amp * turb[i]
+        if filt and not uniform:
+            for j in range(nb):
+                dd[j], ax[j], ay[j], l2[j] = _vein_inputs(b0 + j, m, msq, lin, fw, duv_dx,
+                                                          duv_dy, dpdu, dpdv)
+            # literal flags: after inlining LLVM folds the unused power series away
+            if r2_one and g2_one:
+                for j in range(nb):
+                    res[j] = fm.sin(ph[j]) * _vein_k(dd[j], ax[j], ay[j], l2[j], args, True,
+                                                     True)
+            elif r2_one:
+                for j in range(nb):
+                    res[j] = fm.sin(ph[j]) * _vein_k(dd[j], ax[j], ay[j], l2[j], args, True,
+                                                     False)
+            else:
+                for j in range(nb):
+                    res[j] = fm.sin(ph[j]) * _vein_k(dd[j], ax[j], ay[j], l2[j], args,
+                                                     False, g2_one)
         else:
-            dropped = (g2 ** a - g2 ** octaves) / (1.0 - g2)
-        out[i] = np.float32(k * np.exp(-0.5 * amp2var * max(dropped, 0.0)))
+            for j in range(nb):
+                res[j] = fm.sin(ph[j]) * k0
+        for j in range(nb):
+            v = res[j]
+            if not abs(ph[j]) <= fm.SIN_LIMIT:  # beyond the fast sine's range: libm
+                k = k0
+                if filt and not uniform:
+                    k = _vein_k(dd[j], ax[j], ay[j], l2[j], args, r2_one, g2_one)
+                v = np.sin(ph[j]) * k
+            out[b0 + j] = np.float32(min(max(0.5 + 0.5 * v, 0.0), 1.0))
+
+
+@njit(forceinline=True, nogil=True, error_model="numpy")
+def _vein_k(d, ax, ay, len2, args, r2_one, g2_one):
+    """The filter factor K of one sample (see ``marble``): footprint d (finite, >= 0), the
+    screen axes' lengths across the veins ax, ay and their squared pattern-space lengths
+    summed, len2; branch-free."""
+    freq, amp, inv_log_lac, octaves, var_abs, grad2, consts = args
+    log2_g2, log2_r2, g2_oct, inv_1mg2, inv_r2m1 = consts
+    n = min(max((1.0 - fm.log2_coarse(max(d, 1e-300))) * inv_log_lac, 0.0), octaves)
+    n = n if d > 0.0 else octaves
+    kb = fm.sinc2(0.5 * abs(freq * ax), 0.5 * abs(freq * ay))
+    dropped = octaves - n if g2_one else (fm.exp2_coarse(n * log2_g2) - g2_oct) * inv_1mg2
+    kept = n if r2_one else (fm.exp2_coarse(n * log2_r2) - 1.0) * inv_r2m1
+    s2 = amp * amp * (var_abs * max(dropped, 0.0) + grad2 * kept * len2 * (1.0 / 36.0))
+    return kb * fm.exp2_coarse(-0.5 / _LN2 * min(s2, 1e4))

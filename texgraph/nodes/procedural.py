@@ -16,8 +16,10 @@ Shared conventions
   fades octaves above the Nyquist limit of ctx.dp_width * scale (see texgraph.noise);
   checker and bricks return the exact mean of the pattern over the footprint box (per-axis
   widths max(|M dp/dx|, |M dp/dy|) from the context's uv differentials and tangents, M the
-  transform); gradient/wood/marble box-filter their periodic profile (sawtooth, ring cosine,
-  vein sine) over the footprint. ``off`` point-samples. With a connected ``p`` the footprint
+  transform); gradient and wood box-filter their periodic profile (sawtooth, ring cosine)
+  over the footprint; marble box-filters its vein sine over the pixel's two screen axes with
+  the phase taken as linear across it, plus the turbulence's phase spread
+  (kernels/pattern.py ``marble``). ``off`` point-samples. With a connected ``p`` the footprint
   is still the context's (p is assumed to vary like ctx.p at that scale).
 """
 
@@ -81,11 +83,13 @@ def _fw(ctx, params, extra: float = 1.0) -> np.ndarray:
     """Isotropic footprint (N,) float32 in pattern units, or no limit for antialias off."""
     if params["antialias"] == "off":
         return _NO_FW
-    s = footprint_scale(params) * extra
+    s = min(footprint_scale(params) * extra, 1e30)
     dw = ctx.dp_width
-    if dw.size and dw.min() == dw.max():  # a uniform footprint (a bake): one value for all
+    if dw.size and dw.strides[0] == 0:  # a bake's broadcast constant: one value for all
         dw = dw[:1]
-    return np.ascontiguousarray(np.minimum(dw.astype(np.float64) * s, 1e30), F32)
+    with np.errstate(over="ignore"):
+        fw = np.multiply(dw, F32(s), dtype=F32)
+    return np.minimum(fw, F32(1e30), out=fw)
 
 
 def _box(ctx, params) -> np.ndarray:
@@ -249,30 +253,50 @@ register(NodeSpec(
 
 
 def _marble(ctx, inputs, params):
-    q = _q(ctx, inputs, params)
-    fw = _fw(ctx, params)
+    p = _points(ctx, inputs)
+    n = p.shape[0]
     d = np.asarray(params["direction"], np.float64)
     norm = np.linalg.norm(d)
     d = d / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
-    ident = np.hstack([np.eye(3), np.zeros((3, 1))])
-    turb = fractal(ctx, q, ident, fw, params, kn.TURBULENCE, params["octaves"],
+    xf = _affine(params)
+    lin = np.append(d @ xf[:, :3], d @ xf[:, 3])
+    fw = _fw(ctx, params, MARBLE_CUT)
+    turb = fractal(ctx, p, xf, fw, params, kn.TURBULENCE, params["octaves"],
                    params["lacunarity"], params["gain"])
-    phase = params["frequency"] * (q @ d) + params["amplitude"] * turb.astype(np.float64)
-    if fw is _NO_FW:
-        return {"value": (0.5 + 0.5 * np.sin(phase)).astype(F32)}
-    k = np.empty(q.shape[0], F32)
-    amp2var = params["amplitude"] ** 2 * VAR_ABS_NOISE
-    run(kp.vein_filter, q.shape[0], ro(fw), float(params["frequency"]), float(amp2var),
-        1.0 / np.log2(params["lacunarity"]), float(params["gain"]) ** 2,
-        float(params["octaves"]), k)
-    return {"value": (0.5 + 0.5 * np.sin(phase) * k).astype(F32)}
+    animated = _animated(params)
+    var_abs = (kn.SQ_MEAN4 - kn.ABS_MEAN4 ** 2) if animated else (kn.SQ_MEAN3 - kn.ABS_MEAN3 ** 2)
+    lac, gain = float(params["lacunarity"]), float(params["gain"])
+    rows, uniform = _differentials(ctx, fw)
+    out = np.empty(n, F32)
+    run(kp.marble, n, ro(p), ro(lin), ro(turb), float(params["frequency"]),
+        float(params["amplitude"]), fw is not _NO_FW, *rows, uniform,
+        ro(np.ascontiguousarray(xf[:, :3])), 1.0 / np.log2(lac), float(params["octaves"]),
+        gain * gain, (gain * lac) ** 2, float(var_abs), GRAD2_4 if animated else GRAD2_3, out)
+    return {"value": out}
 
 
-# Octaves the footprint removes are replaced by their mean inside the sine, which keeps the
-# phase but not its spread: a pixel averages sin(phase + X) over the dropped part X, and with
-# X ~ Gaussian of variance s2 that average is sin(phase) exp(-s2 / 2), so the veins fade
-# toward grey instead of sharpening (kernels/pattern.py vein_filter).
-VAR_ABS_NOISE = 0.0245  # Var |perlin3| (measured over 2e6 points)
+def _differentials(ctx, fw):
+    """(fw, duv_dx, duv_dy, dpdu, dpdv) as read-only contiguous flat float32 arrays, and
+    whether they hold one sample for all (a bake's broadcast constants: nothing is
+    expanded)."""
+    fields = (ctx.duv_dx, ctx.duv_dy, ctx.dpdu, ctx.dpdv)
+    uniform = fw.shape[0] == 1 and all(a.strides[0] == 0 for a in fields)
+    if uniform:
+        fields = tuple(a[:1] for a in fields)
+    elif fw.shape[0] == 1:
+        fw = np.full(ctx.n, fw[0], F32)
+    return tuple(ro(np.ascontiguousarray(a, F32).reshape(-1)) for a in (fw, *fields)), uniform
+
+
+# Band-limited marble (kernels/pattern.py ``marble``): the vein sine is box-filtered over the
+# pixel with the phase taken as linear across it, plus a Gaussian spread for the turbulence
+# octaves the footprint drops and for the phase slope of the kept ones. E|grad noise|^2 at
+# unit frequency, measured over 1e6 points (3-D; 4-D: the xyz part):
+GRAD2_3, GRAD2_4 = 1.50, 1.45
+# The turbulence inside the sine is cut one octave (lacunarity 2) earlier than the fractal
+# nodes': measured against 256 spp references on planes and spheres (docs/accuracy.md) the
+# filtered phase spread is closer than the octaves between, and it is cheaper.
+MARBLE_CUT = 2.0
 
 
 register(NodeSpec(

@@ -281,3 +281,22 @@ def test_marble_beyond_the_fast_sine_range_uses_libm():
     phase = 5.0 * q[:, 0] + 4.0 * noise.turbulence3(q, octaves=8.0, precision="double")
     assert (np.abs(phase[:2]) > SIN_LIMIT).all()
     np.testing.assert_allclose(got, 0.5 + 0.5 * np.sin(phase), atol=2e-5)
+
+
+def test_marble_renders_without_scipy():
+    """numba's matrix products need scipy's BLAS (a dev-only dependency): kernels must not use
+    them. A process with scipy hidden renders band-limited marble, scaled and anisotropic."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['scipy'] = None\n"
+            "import texgraph\n"
+            "for xyz in ([1.0, 1.0, 1.0], [1.0, 2.5, 0.5]):\n"
+            "    g = texgraph.load({'texgraph': 1, 'nodes': {'m': {'type': 'marble', 'params': "
+            "{'scale_xyz': xyz, 'rotation': [10.0, 20.0, 30.0]}}}, 'outputs': {'diffuse': 'm'}})\n"
+            "    texgraph.render(g, None, 48, 48)\n"
+            "    texgraph.bake(g, 16, 16)\n"
+            "print('ok')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]

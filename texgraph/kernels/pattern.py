@@ -206,7 +206,7 @@ def _vein_inputs(i, m, msq, lin, fw, duv_dx, duv_dy, dpdu, dpdv):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv, uniform, m,
-           inv_log_lac, octaves, g2, r2, var_abs, grad2, out):
+           msq, inv_log_lac, octaves, g2, r2, var_abs, grad2, out):
     """Marble 0.5 + 0.5 sin(phase) K with phase = freq (lin[:3] . p + lin[3]) + amp turb
     (lin = d^T M, d . offset: the pattern-space coordinate across the veins).
 
@@ -224,15 +224,12 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
     sine to sin(phase) exp(-s2 / 2). Without tangents (qx = qy = 0) the footprint fw stands
     in for both axes. fw (N,) float32: the footprint in pattern units (0 = none); duv_dx,
     duv_dy (N * 2,) and dpdu, dpdv (N * 3,) float32, flattened; with ``uniform`` they hold
-    one sample's values for all (a bake)."""
+    one sample's values for all (a bake). msq >= 0 promises M^T M = msq I (a scaled
+    rotation), else -1."""
     r2_one = abs(r2 - 1.0) < 1e-9
     g2_one = abs(g2 - 1.0) < 1e-9
     consts = (np.log2(max(g2, 1e-300)), np.log2(max(r2, 1e-300)), g2 ** octaves,
               0.0 if g2_one else 1.0 / (1.0 - g2), 0.0 if r2_one else 1.0 / (r2 - 1.0))
-    msq = m[0, 0] ** 2 + m[1, 0] ** 2 + m[2, 0] ** 2  # M^T M = msq I for a scaled rotation
-    mtm = m.T @ m
-    if np.abs(mtm - msq * np.eye(3)).max() > 1e-9 * max(msq, 1e-300):
-        msq = -1.0
     ph, res = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
     ax, ay = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
     l2, dd = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)

@@ -270,9 +270,17 @@ def _marble(ctx, inputs, params):
     out = np.empty(n, F32)
     run(kp.marble, n, ro(p), ro(lin), ro(turb), float(params["frequency"]),
         float(params["amplitude"]), fw is not _NO_FW, *rows, uniform,
-        ro(np.ascontiguousarray(xf[:, :3])), 1.0 / np.log2(lac), float(params["octaves"]),
+        ro(np.ascontiguousarray(xf[:, :3])), _similarity(xf[:, :3]), 1.0 / np.log2(lac),
+        float(params["octaves"]),
         gain * gain, (gain * lac) ** 2, float(var_abs), GRAD2_4 if animated else GRAD2_3, out)
     return {"value": out}
+
+
+def _similarity(m: np.ndarray) -> float:
+    """s^2 when M^T M = s^2 I (a scaled rotation: lengths scale by s), else -1."""
+    msq = float(np.sum(m[:, 0] ** 2))
+    ok = np.abs(m.T @ m - msq * np.eye(3)).max() <= 1e-9 * max(msq, 1e-300)
+    return msq if ok else -1.0
 
 
 def _differentials(ctx, fw):

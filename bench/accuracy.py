@@ -221,6 +221,28 @@ def timed(fn, runs):
     return 1e3 * float(np.median(ts)), out
 
 
+def _renders(t, params, scene, w, h):
+    """{auto, off}: functions rendering node type t with that antialias (image, stats)."""
+    graphs = {aa: node_graph(t, aa, params) for aa in ("auto", "off")}
+    return {aa: (lambda g=g: render(g, scene, w, h, stats=True)) for aa, g in graphs.items()}
+
+
+def timed_pair(fns, runs):
+    """``timed`` for several variants run alternately (one warm-up each), so a slow spell of
+    the shared machine hits all of them alike: {name: (ms, eval ms, image)}."""
+    out = {k: fn() for k, fn in fns.items()}
+    ts = {k: [] for k in fns}
+    ev = {k: [] for k in fns}
+    for _ in range(runs):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            out[k] = fn()
+            ts[k].append(time.perf_counter() - t0)
+            ev[k].append(out[k][1]["times"]["evaluate"])
+    return {k: (1e3 * float(np.median(ts[k])), 1e3 * float(np.median(ev[k])), out[k][0])
+            for k in fns}
+
+
 def errors(img, ref, interior=True):
     img = np.asarray(img, np.float64)
     if interior:
@@ -326,11 +348,7 @@ def knob_proof(a):
         sc = dict(scene, **UNLIT)
         for t, params in PROOF.items():
             ref = reference(scene, w, h, a.ref_ss, emission64(t, params))
-            res = {}
-            for aa in ("auto", "off"):
-                g = node_graph(t, aa, params)
-                res[aa] = timed(lambda g=g, sc=sc, w=w, h=h: render(g, sc, w, h, stats=True),
-                                a.runs)
+            res = timed_pair(_renders(t, params, sc, w, h), max(a.runs, 9))
             e_auto, e_off = (errors(res[k][2], ref)[0] for k in ("auto", "off"))
             prop = "—"
             if t in ("fbm", "turbulence", "ridged"):
@@ -342,6 +360,38 @@ def knob_proof(a):
                   f"{res['off'][1]:7.2f} ms  RMSE auto {e_auto:.5f} off {e_off:.5f} "
                   f"({e_auto / e_off:.2f}) proposed {prop}", flush=True)
     tab.markdown = lambda: _proof_md(tab)
+    return tab
+
+
+SPEED = {"fbm": {"scale": 8.0, "octaves": 10.0}, "turbulence": {"scale": 8.0, "octaves": 10.0},
+         "ridged": {"scale": 8.0, "octaves": 10.0}, "marble": {"scale": 8.0, "octaves": 10.0}}
+FAR14 = {"geometry": "sphere", "camera": {"position": [0.0, 0.0, 14.0], "fov": 30.0}}
+
+
+def knob_speed(a):
+    """Where octave limiting pays: 512-wide previews, 10 octaves, evaluate stage only."""
+    cols = ("auto eval ms", "off eval ms", "auto/off", "visible points")
+    tab = Table("speed", "Band-limited (auto) against full-octave point sampling (off) at "
+                "preview size: evaluate stage, 10 octaves, scale 8; receding plane 512x384, "
+                "small distant sphere (camera at z = 14) 512x512", cols)
+    for name, scene, (w, h) in (("plane", PLANE, (512, 384)), ("sphere", FAR14, (512, 512))):
+        sc = dict(scene, **UNLIT)
+        for t, params in SPEED.items():
+            res = timed_pair(_renders(t, params, sc, w, h), max(a.runs, 15))
+            pts = int((res["auto"][2][..., 3] > 0).sum())
+            ta, to = res["auto"][1], res["off"][1]
+            tab.rows.append((f"{t}, {name}", ta, to, ta / to, pts, False))
+            print(f"  {t:10s} {name:6s} eval auto {ta:7.2f} ms off {to:7.2f} ms "
+                  f"({ta / to:.2f}) {pts} points", flush=True)
+
+    def md():
+        lines = [f"### {tab.title}", "", "| node, scene | " + " | ".join(cols) + " |",
+                 "|---" * (len(cols) + 1) + "|"]
+        for label, ta, to, r, pts, _ in tab.rows:
+            b = "**" if r < 1 else ""
+            lines.append(f"| {label} | {ta:.2f} | {to:.2f} | {b}{r:.2f}{b} | {pts} |")
+        return "\n".join(lines + [""] + tab.notes)
+    tab.markdown = md
     return tab
 
 
@@ -606,7 +656,7 @@ def plot(tables, path):
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
 
-    tabs = [t for t in tables if t.key not in ("proof", "peer_marble")]
+    tabs = [t for t in tables if t.key not in ("proof", "speed", "peer_marble")]
     cols = 4
     rows = -(-len(tabs) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 4.2 * rows))
@@ -685,6 +735,8 @@ def write_doc(tables, extra, a, path, load, seconds):
     rs = tab["resolution"]
     up, upr, nat = (_row(rs, k) for k in ("(NumPy)", "render time only", "native"))
     proof = tab["proof"].rows
+    speed = tab["speed"].rows
+    speed_wins = sum(r[3] < 1 for r in speed)
     wins_now = sum(r[5] < 1 for r in proof)
     frac_prop = [r for r in proof if r[6] != "—"]
     wins_prop = sum(float(r[6]) < r[4] for r in frac_prop)
@@ -739,12 +791,18 @@ def write_doc(tables, extra, a, path, load, seconds):
         f"(evaluate time on the plane: auto {ap[1]:.2f} ms, later still {pp[1]:.2f} "
         f"ms, off {op10[1]:.2f} ms; sphere {asp[1]:.2f} / {psp[1]:.2f} / {os10[1]:.2f} ms). "
         "Fixed octave counts are no substitute: fewer octaves help the distant view and hurt "
-        "close-ups. Marble is the hard case: its turbulence sits inside a sine, so the kept "
-        "octaves bend the vein phase faster than the pixel shows near the horizon; the "
-        "dropped octaves' spread is folded into the vein amplitude (exp(-s2/2)), which is "
-        "about neutral on the plane and a clear win on the distant sphere. Checker, bricks "
-        "and wood are box-filtered in closed form and win everywhere; overall auto wins "
-        f"{wins_now} of {len(proof)} node/scene cases.", "",
+        "close-ups. Marble is the hard case: its turbulence sits inside a sine, so octaves "
+        "the footprint drops turn into phase spread, and the kept ones still bend the veins "
+        "across the pixel. Its filter (kernels/pattern.py `marble`) box-filters the sine "
+        "with the phase taken as linear across the pixel's two screen axes -- anisotropic, "
+        "so veins across a receding plane's long footprint axis stay sharp -- and adds a "
+        "Gaussian phase spread for the dropped octaves and the kept octaves' random slope; "
+        "its turbulence is cut one octave earlier than the fractal nodes' (MARBLE_CUT), "
+        "which measured closer and is cheaper. Checker, bricks and wood are box-filtered in "
+        f"closed form; overall auto is closer in {wins_now} of {len(proof)} node/scene "
+        f"cases. Speed: at these small previews the evaluate stage is dominated by fixed "
+        f"costs; at preview size (next table) auto is faster in {speed_wins} of "
+        f"{len(speed)} cases.", "",
         f"**Precision.** float32 after the float64 lattice split stays within {dev:.1e} of "
         "float64, at p and at p + 1e5 alike (tests/test_stability.py bounds it at 1e3, 1e5, "
         "1e7 and negative coordinates), far below every filtering error here, and it is the "
@@ -765,7 +823,7 @@ def write_doc(tables, extra, a, path, load, seconds):
         + "; the first render of a new camera also pays the geometry pass of n^2 rays "
         "(last column).", "",
         "## Tables", ""]
-    order = ["octaves_plane", "octaves_sphere", "proof", "precision", "filter", "bump",
+    order = ["octaves_plane", "octaves_sphere", "proof", "speed", "precision", "filter", "bump",
              "ss_sphere", "ss_plane", "resolution"]
     md += [tab[k].markdown() + "\n" for k in order]
     md += ["## Peers", "", "The same material (examples/marble.json's diffuse channel, point "
@@ -814,7 +872,7 @@ def main():
     print(f"{n_threads()} threads, load average {load:.2f}; reference {a.ref_ss}x{a.ref_ss} "
           f"rays per pixel, float64; median of {a.runs} runs", flush=True)
     tables = []
-    for fn in (knob_octaves, knob_proof, knob_precision, knob_filter, knob_bump,
+    for fn in (knob_octaves, knob_proof, knob_speed, knob_precision, knob_filter, knob_bump,
                knob_supersample, knob_resolution, peer_marble):
         print(f"\n{fn.__name__}", flush=True)
         out = fn(a)

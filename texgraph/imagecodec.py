@@ -54,18 +54,6 @@ def linear_to_srgb(lin):
     return np.where(x <= 0.0031308, 12.92 * x, hi).astype(x.dtype)
 
 
-SRGB8_TO_LINEAR = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)
-SRGB8_TO_LINEAR.setflags(write=False)
-# Linear value of each half-code boundary: code k+1 starts at _SRGB8_THRESHOLDS[k].
-_SRGB8_THRESHOLDS = srgb_to_linear((np.arange(255) + 0.5) / 255.0)
-
-
-def linear_to_srgb8(lin) -> np.ndarray:
-    """Linear values -> 8-bit sRGB codes, rounded to nearest (exact, by threshold lookup)."""
-    x = _finite(lin).astype(np.float64)
-    return np.searchsorted(_SRGB8_THRESHOLDS, x, side="right").astype(np.uint8)
-
-
 @functools.cache
 def _lut(bits: int, srgb: bool) -> np.ndarray:
     codes = np.arange(1 << bits) / float((1 << bits) - 1)
@@ -73,6 +61,18 @@ def _lut(bits: int, srgb: bool) -> np.ndarray:
     lut = lut.astype(np.float32)
     lut.setflags(write=False)
     return lut
+
+
+SRGB8_TO_LINEAR = _lut(8, True)
+# Linear value of each half-code boundary (float64): code k+1 starts at SRGB8_THRESHOLDS[k].
+SRGB8_THRESHOLDS = srgb_to_linear((np.arange(255) + 0.5) / 255.0)
+SRGB8_THRESHOLDS.setflags(write=False)
+
+
+def linear_to_srgb8(lin) -> np.ndarray:
+    """Linear values -> 8-bit sRGB codes, rounded to nearest (exact, by threshold lookup)."""
+    x = _finite(lin).astype(np.float64)
+    return np.searchsorted(SRGB8_THRESHOLDS, x, side="right").astype(np.uint8)
 
 
 def codes_to_linear_rgba(codes: np.ndarray, srgb: bool) -> np.ndarray:

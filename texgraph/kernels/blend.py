@@ -46,6 +46,7 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels.parallel import run
+from texgraph.kernels.shade import F32_MAX
 
 BLEND_MODES = ("normal", "multiply", "screen", "overlay", "darken", "lighten", "color_dodge",
                "color_burn", "hard_light", "soft_light", "difference", "exclusion", "hue",
@@ -58,7 +59,7 @@ BLEND_MODES = ("normal", "multiply", "screen", "overlay", "darken", "lighten", "
 
 UNBOUNDED_MODES = ("normal", "multiply", "darken", "lighten", "difference", "add", "subtract")
 _MODE_ID = {name: i for i, name in enumerate(BLEND_MODES)}
-_F32_MAX = 3.4028234663852886e38
+_BOUNDED = np.array([name not in UNBOUNDED_MODES for name in BLEND_MODES])  # by mode id
 
 
 @njit(cache=True, nogil=True)
@@ -68,8 +69,7 @@ def _clamp01(x):
 
 @njit(cache=True, nogil=True)
 def _is_bounded(mode):
-    return not (mode == NORMAL or mode == MULTIPLY or mode == DARKEN or mode == LIGHTEN
-                or mode == DIFFERENCE or mode == ADD or mode == SUBTRACT)
+    return _BOUNDED[mode]
 
 
 @njit(cache=True, nogil=True)
@@ -204,7 +204,7 @@ def _non_separable(mode, br, bg, bb, sr, sg, sb):
 
 @njit(cache=True, nogil=True)
 def _to_f32_range(x):
-    return min(max(x, -_F32_MAX), _F32_MAX)
+    return min(max(x, -F32_MAX), F32_MAX)
 
 
 @njit(cache=True, nogil=True)

@@ -32,7 +32,7 @@ LIGHT_FIELDS = 20
 D_MIN = 1e-4
 NV_MIN = 1e-3
 MAX_ATT = 1e30
-_F32_MAX = 3.4028234663852886e38
+F32_MAX = 3.4028234663852886e38
 
 
 @njit(cache=True, nogil=True)
@@ -176,9 +176,9 @@ def shade_kernel(lo, hi, normal, view, position, kd, ks, shin, ka, ke, ambient, 
                 r += s * lights[j, 10] * ks0
                 g += s * lights[j, 11] * ks1
                 b += s * lights[j, 12] * ks2
-        out[i, 0] = min(_pos(r), _F32_MAX)
-        out[i, 1] = min(_pos(g), _F32_MAX)
-        out[i, 2] = min(_pos(b), _F32_MAX)
+        out[i, 0] = min(_pos(r), F32_MAX)
+        out[i, 1] = min(_pos(g), F32_MAX)
+        out[i, 2] = min(_pos(b), F32_MAX)
         out_normal[i, 0] = nx
         out_normal[i, 1] = ny
         out_normal[i, 2] = nz

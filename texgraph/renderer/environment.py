@@ -12,18 +12,14 @@ Reflection mapping: R = 2 (N.V) N - V (V reflected about N), colour += reflectiv
 from __future__ import annotations
 
 import contextlib
-import json
+import functools
 import math
-import threading
-from collections import OrderedDict
 
 import numpy as np
 
 from texgraph.renderer.scene import SceneError
 
 SKY_SIZE = (512, 1024)  # (H, W) of the baked sky
-_sky_cache: OrderedDict[str, object] = OrderedDict()
-_sky_lock = threading.Lock()
 
 
 def _pyramid(array: np.ndarray, where: str):
@@ -62,6 +58,13 @@ def sky_latlong(sky, size=SKY_SIZE) -> np.ndarray:
     return rgb.astype(np.float32)
 
 
+@functools.lru_cache(maxsize=4)
+def _sky_pyramid(sky):
+    """Mip pyramid of a baked ``Sky`` (a frozen, hashable model) with intensity and rotation
+    reset: both apply at lookup, so skies differing only there share one bake."""
+    return _pyramid(sky_latlong(sky), "scene.environment")
+
+
 class EnvironmentMap:
     """A loaded environment: ``lookup(dirs)`` -> (N, 3) float32 linear RGB."""
 
@@ -97,20 +100,11 @@ def load_environment(env, base_dir: str | None = None) -> EnvironmentMap:
     """Build the EnvironmentMap of a scene ``environment`` model (errors name the field)."""
     where = "scene.environment"
     if env.type == "sky":
-        key = json.dumps(env.model_dump(mode="json", exclude={"intensity", "rotation"}),
-                         sort_keys=True)
-        with _sky_lock:
-            pyr = _sky_cache.get(key)
-        if pyr is None:
-            pyr = _pyramid(sky_latlong(env), where)
-            with _sky_lock:
-                _sky_cache[key] = pyr
-                while len(_sky_cache) > 4:
-                    _sky_cache.popitem(last=False)
+        pyr = _sky_pyramid(env.model_copy(update={"intensity": 1.0, "rotation": 0.0}))
         return EnvironmentMap(pyr, "latlong", env.intensity, env.rotation)
     layout = "latlong" if env.type == "latlong" else "cross"
     if env._array is not None:
-        pyr = _pyramid(env._array, where)
+        pyr = env._mips  # built once per from_array environment
     elif env.image:
         from texgraph import imageio
 

@@ -30,7 +30,7 @@ import numpy as np
 from texgraph.context import EvalContext
 from texgraph.kernels.parallel import run
 from texgraph.renderer.camera import CameraSetup, rotation_matrix, setup_camera
-from texgraph.renderer.raycast import CASTERS, KINDS
+from texgraph.renderer.raycast import CASTERS
 from texgraph.renderer.scene import SphereGrid, Torus
 
 MAX_DUV = 0.5  # a footprint wider than half the texture covers all of it anyway
@@ -65,35 +65,38 @@ class GeometryPass:
     prim: np.ndarray  # (N,) int32 sphere index (sphere_grid) or cube face
     supersample: int = 1  # n: n x n rays per pixel
     _extra: dict = field(default_factory=dict)
-    _lock: threading.Lock = field(default_factory=threading.Lock)
+    _lock: threading.RLock = field(default_factory=threading.RLock)  # builds may nest
 
     @property
     def n(self) -> int:
         return self.ctx.n
 
+    def memo(self, key, build, tag=None):
+        """``build()`` kept on the pass under ``key`` (built once, under the pass's lock).
+        The slot holds one value: it is rebuilt when ``tag`` differs (==) from the stored one."""
+        with self._lock:
+            hit = self._extra.get(key)
+            if hit is None or hit[0] != tag:
+                hit = self._extra[key] = (tag, build())
+            return hit[1]
+
     def stack(self, step: float) -> EvalContext:
         """``ctx.differential_stack(step)`` (3N samples), cached per step."""
-        with self._lock:
-            if ("stack", step) not in self._extra:
-                self._extra[("stack", step)] = self.ctx.differential_stack(step)
-            return self._extra[("stack", step)]
+        return self.memo(("stack", step), lambda: self.ctx.differential_stack(step))
 
     def step(self, step: float) -> np.ndarray:
         """``ctx.differential_step(step)`` (N,) float64, cached per step."""
-        with self._lock:
-            if ("step", step) not in self._extra:
-                self._extra[("step", step)] = self.ctx.differential_step(step)
-            return self._extra[("step", step)]
+        return self.memo(("step", step), lambda: self.ctx.differential_step(step))
 
     def ray_dirs(self) -> np.ndarray:
         """(W H n^2, 3) float32 unit world directions of the camera rays (backgrounds)."""
-        with self._lock:
-            if "dirs" not in self._extra:
-                _, d = self.camera.rays(self.width, self.height, self.supersample)
-                d = d / np.linalg.norm(d, axis=1, keepdims=True)
-                d = np.broadcast_to(d, (self.pix2pt.shape[0], 3))
-                self._extra["dirs"] = np.ascontiguousarray(d, np.float32)
-            return self._extra["dirs"]
+        return self.memo("dirs", self._ray_dirs)
+
+    def _ray_dirs(self) -> np.ndarray:
+        _, d = self.camera.rays(self.width, self.height, self.supersample)
+        d = d / np.linalg.norm(d, axis=1, keepdims=True)
+        d = np.broadcast_to(d, (self.pix2pt.shape[0], 3))
+        return np.ascontiguousarray(d, np.float32)
 
     @property
     def nbytes(self) -> int:
@@ -198,8 +201,9 @@ def _footprint(p, n, o, d, do, dd):
     return dp * scale[:, None]
 
 
-def build_pass(geometry, camera, width: int, height: int, supersample: int = 1
-               ) -> GeometryPass:
+def build_pass(geometry, camera, width: int, height: int, supersample: int = 1,
+               key: str | None = None) -> GeometryPass:
+    """The pass of (geometry, camera, W, H, n); ``key`` is its geometry_key if known."""
     ss = int(supersample)
     cs = setup_camera(camera, geometry, width, height)
     rot = rotation_matrix(geometry.rotation)
@@ -217,7 +221,7 @@ def build_pass(geometry, camera, width: int, height: int, supersample: int = 1
     t = np.empty(m)
     prim = np.empty(m, np.int32)
     inside = np.empty(m, np.int8)
-    run(CASTERS[KINDS[geometry.type]], m, prm, ro, rd, t, prim, inside)
+    run(CASTERS[geometry.type], m, prm, ro, rd, t, prim, inside)
 
     pix = np.flatnonzero(t > 0.0)
     o = ro[pix] if ro.shape[0] > 1 else np.broadcast_to(ro, (len(pix), 3))
@@ -239,7 +243,8 @@ def build_pass(geometry, camera, width: int, height: int, supersample: int = 1
 
     f32 = np.float32
     dp_width = np.maximum(np.linalg.norm(dpx, axis=1), np.linalg.norm(dpy, axis=1)).astype(f32)
-    key = geometry_key(geometry, camera, width, height, ss)
+    if key is None:
+        key = geometry_key(geometry, camera, width, height, ss)
     ctx = EvalContext(np.ascontiguousarray(uv), np.ascontiguousarray(q), duv(dpx), duv(dpy),
                       dp_width, np.ascontiguousarray(lu[:, None] * tu, f32),
                       np.ascontiguousarray(lv[:, None] * tv, f32), 0.0,
@@ -271,7 +276,7 @@ class _LRU:
             if key in self._items:
                 self._items.move_to_end(key)
                 return self._items[key], True
-        gp = build_pass(geometry, camera, width, height, supersample)
+        gp = build_pass(geometry, camera, width, height, supersample, key)
         with self._lock:
             self._items[key] = gp
             self._items.move_to_end(key)

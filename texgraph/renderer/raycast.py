@@ -1,12 +1,11 @@
 """Numba ray-intersection kernels (object space, rays given per pixel or broadcast).
 
-``cast(lo, hi, kind, prm, ro, rd, out_t, out_prim, out_inside)`` (or the kind's own kernel
-``CASTERS[kind](lo, hi, prm, ro, rd, ...)``): for ray i (origin ro[i] or
-ro[0], direction rd[i] or rd[0], not necessarily normalised) writes the distance along the
-*normalised* direction to the nearest hit (-1 for a miss), the primitive (cube face 0..5 =
-+x, -x, +y, -y, +z, -z; sphere index in a grid, row-major; else 0) and whether the ray started
-inside the (closed) surface. Kinds: 0 sphere, 1 plane, 2 cube, 3 torus (prm = R, r),
-4 sphere grid (prm = rows, cols, spacing).
+``CASTERS[geometry type](lo, hi, prm, ro, rd, out_t, out_prim, out_inside)``: for ray i
+(origin ro[i] or ro[0], direction rd[i] or rd[0], not necessarily normalised) writes the
+distance along the *normalised* direction to the nearest hit (-1 for a miss), the primitive
+(cube face 0..5 = +x, -x, +y, -y, +z, -z; sphere index in a grid, row-major; else 0) and
+whether the ray started inside the (closed) surface. Types: sphere, plane, cube, torus
+(prm = R, r), sphere_grid (prm = rows, cols, spacing).
 """
 
 from __future__ import annotations
@@ -15,7 +14,6 @@ import math
 
 from numba import njit
 
-KINDS = {"sphere": 0, "plane": 1, "cube": 2, "torus": 3, "sphere_grid": 4}
 _EPS = 1e-9
 
 
@@ -182,9 +180,5 @@ def cast_grid(lo, hi, prm, ro, rd, out_t, out_prim, out_inside):
         _store(i, t, prim, inside, out_t, out_prim, out_inside)
 
 
-CASTERS = (cast_sphere, cast_plane, cast_cube, cast_torus, cast_grid)  # indexed by KINDS
-
-
-def cast(lo, hi, kind, prm, ro, rd, out_t, out_prim, out_inside):
-    """The module-doc entry point: the kernel of ``kind`` over rays [lo, hi)."""
-    CASTERS[kind](lo, hi, prm, ro, rd, out_t, out_prim, out_inside)
+CASTERS = {"sphere": cast_sphere, "plane": cast_plane, "cube": cast_cube, "torus": cast_torus,
+           "sphere_grid": cast_grid}

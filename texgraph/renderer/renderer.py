@@ -24,18 +24,17 @@ import numpy as np
 
 from texgraph.channels import CHANNELS
 from texgraph.kernels.parallel import run
-from texgraph.kernels.shade import perturb_kernel, shade_kernel
+from texgraph.kernels.shade import F32_MAX, perturb_kernel, shade_kernel
 from texgraph.renderer.environment import load_environment
 from texgraph.renderer.geometry import CACHE, GeometryPass
 from texgraph.renderer.lights import pack_lights
-from texgraph.renderer.scene import Scene, SphereGrid, load_scene
+from texgraph.renderer.scene import CellOverride, Scene, SphereGrid, load_scene
 from texgraph.renderer.tonemap import finish
 
 OUTPUTS = ("linear", "srgb8")
 MAX_SIZE = 8192
 MAX_SUPERSAMPLE = 16
 MAX_SAMPLES = 1 << 24  # W H n^2 rays: a geometry pass holds ~170 bytes per visible ray
-_F32_MAX = np.float32(3.4028234663852886e38)
 
 
 def _overrides(scene: Scene, graph_channels) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -46,8 +45,7 @@ def _overrides(scene: Scene, graph_channels) -> dict[str, tuple[np.ndarray, np.n
         return {}
     cells = [c for row in g.cells for c in row]
     out = {}
-    for name in ("diffuse", "specular", "ambient", "emission", "shininess", "opacity",
-                 "reflectivity"):
+    for name in CellOverride.model_fields:
         vals = [getattr(c, name) for c in cells]
         if name == "ambient" and "ambient" not in graph_channels:
             vals = [v if v is not None else c.diffuse for v, c in zip(vals, cells, strict=True)]
@@ -106,14 +104,17 @@ def _evaluate(evaluate, ctx, names, stats: _Stats) -> dict[str, np.ndarray]:
 
 
 def _apply_overrides(ch: dict, names, ov, prim: np.ndarray, n: int) -> None:
+    """Put the sphere_grid cell values into ``ch``; a channel missing from ``ch`` is one
+    every cell overrides (it was not evaluated)."""
     for name in names:
         if name not in ov:
             continue
         has, table = ov[name]
-        sel = has[prim]
         base = ch.get(name)
         if base is None:
-            base = _conform({}, name, n, _Stats())
+            ch[name] = table[prim]
+            continue
+        sel = has[prim]
         shape = (n,) if table.ndim == 1 else (n, 3)
         mask = sel if table.ndim == 1 else sel[:, None]
         ch[name] = np.where(mask, table[prim], np.broadcast_to(base, shape)).astype(np.float32)
@@ -203,7 +204,7 @@ def _resolve(gp: GeometryPass, rgb, alpha, bg, bg_img, scene: Scene, output: str
     k = gp.supersample ** 2
     sub = finish(gp.pix2pt, rgb, alpha, bg, bg_img, 0.0, "none", "linear", m * k, 1)
     mean = sub.reshape(m, k, 4).mean(axis=1, dtype=np.float64)
-    rgb_px = np.ascontiguousarray(np.minimum(mean[:, :3], _F32_MAX), np.float32)
+    rgb_px = np.ascontiguousarray(np.minimum(mean[:, :3], F32_MAX), np.float32)
     image = finish(np.arange(m, dtype=np.int32), rgb_px, np.ones(m, np.float32), None, None,
                    scene.exposure, scene.tonemap, output, gp.width, gp.height)
     a = np.clip(mean[:, 3], 0.0, 1.0).reshape(gp.height, gp.width)
@@ -242,11 +243,9 @@ def _channels(scene: Scene, gp: GeometryPass, evaluate, time, gc, stats):
         stack = gp.stack(scene.bump_step).with_time(time)
         ch["height"] = _evaluate(evaluate, stack, ["height"], stats)["height"]
     if need_spec and float(np.max(ch["specular"])) > 0.0:
-        if "shininess" in full:
-            _apply_overrides(ch, ["shininess"], ov, gp.prim, n)
-        else:
+        if "shininess" not in full:
             ch.update(_evaluate(evaluate, ctx, ["shininess"], stats))
-            _apply_overrides(ch, ["shininess"], ov, gp.prim, n)
+        _apply_overrides(ch, ["shininess"], ov, gp.prim, n)
     return ch, use_nmap, use_bump
 
 
@@ -276,19 +275,14 @@ def _shade(scene: Scene, gp: GeometryPass, ch, use_nmap, use_bump, env) -> np.nd
         nn, vv = n_used[sel].astype(np.float64), gp.view[sel].astype(np.float64)
         r = 2.0 * np.einsum("ij,ij->i", nn, vv)[:, None] * nn - vv
         add = refl[sel, None] * env.lookup(r)
-        rgb[sel] = np.minimum(rgb[sel] + add, _F32_MAX)
+        rgb[sel] = np.minimum(rgb[sel] + add, F32_MAX)
     return rgb
 
 
 def _background(gp: GeometryPass, env_model, env) -> np.ndarray:
     """Environment seen along the camera rays, cached on the pass (one environment)."""
-    # Keyed by the model's fields (rotation, intensity, ...) and by the array object itself:
-    # holding the array keeps its identity from being reused by a later, different array.
+    # Tagged by the model's fields (rotation, intensity, ...) and by the array object itself:
+    # the slot holds the array, so its id cannot be reused by a later, different array.
     array = getattr(env_model, "_array", None)
-    dump = env_model.model_dump_json()
-    cached = gp._extra.get("bg")
-    if cached is not None and cached[0] is array and cached[1] == dump:
-        return cached[2]
-    img = env.lookup(gp.ray_dirs())
-    gp._extra["bg"] = (array, dump, img)
-    return img
+    tag = (id(array), env_model.model_dump_json())
+    return gp.memo("bg", lambda: (array, env.lookup(gp.ray_dirs())), tag)[1]

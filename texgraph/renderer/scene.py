@@ -16,9 +16,10 @@ error into a :class:`SceneError` whose lines name the offending field, e.g.
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Self, get_args
 
 from pydantic import BeforeValidator, Field, PrivateAttr, Strict, ValidationError, model_validator
 
@@ -134,39 +135,43 @@ class _EnvBase(_Model):
     rotation: Annotated[float, Strict(), Field(ge=-3600.0, le=3600.0)] = 0.0  # degrees about +y
 
 
-class LatLong(_EnvBase):
+class _ImageEnv(_EnvBase):
+    """An environment read from ``image`` or given as an array (``from_array``)."""
+
+    type: str  # each subclass's tag (declared here so it stays before ``image``)
+    image: str | None = None
+    colorspace: Literal["srgb", "linear"] = "srgb"
+    _array: Any = PrivateAttr(default=None)
+
+    @classmethod
+    def from_array(cls, array, **kw) -> Self:
+        """From an (H, W, 3|4) linear float array laid out as ``image`` (Python API only)."""
+        env = cls(**kw)
+        env._array = array
+        return env
+
+    @functools.cached_property
+    def _mips(self):
+        """The mip pyramid of ``_array``, built on first use. A cached_property lives in the
+        instance ``__dict__``, which pydantic leaves out of eq, hash and dumps."""
+        from texgraph.renderer.environment import _pyramid
+
+        return _pyramid(self._array, "scene.environment")
+
+
+class LatLong(_ImageEnv):
     """Equirectangular panorama: column centre (u = 0.5) looks along -z, +x to the right,
     row 0 is straight up (+y). ``image`` is an imageio source (a data: URI, or a path relative
     to the scene file's folder / the current image root)."""
 
     type: Literal["latlong"] = "latlong"
-    image: str | None = None
-    colorspace: Literal["srgb", "linear"] = "srgb"
-    _array: Any = PrivateAttr(default=None)
-
-    @classmethod
-    def from_array(cls, array, **kw) -> LatLong:
-        """An environment from an (H, W, 3|4) linear float array (Python API only)."""
-        env = cls(**kw)
-        env._array = array
-        return env
 
 
-class CubeMap(_EnvBase):
+class CubeMap(_ImageEnv):
     """A cube cross image (4:3 horizontal or 3:4 vertical, faces as seen from inside; the
     layout of texgraph.envmap, see docs/scene.md)."""
 
     type: Literal["cubemap"] = "cubemap"
-    image: str | None = None
-    colorspace: Literal["srgb", "linear"] = "srgb"
-    _array: Any = PrivateAttr(default=None)
-
-    @classmethod
-    def from_array(cls, array, **kw) -> CubeMap:
-        """From an (H, W, 3|4) linear float cross image (Python API only)."""
-        env = cls(**kw)
-        env._array = array
-        return env
 
 
 class Sky(_EnvBase):
@@ -241,8 +246,13 @@ class SceneError(ValueError):
         super().__init__("invalid scene:\n" + "\n".join(f"  {p}: {m}" for p, m in errors))
 
 
-_TAGS = {"sphere", "plane", "cube", "torus", "sphere_grid", "ambient", "directional", "point",
-         "spot", "latlong", "cubemap", "sky", "name", "coefficients"}
+def _type_tags(*unions) -> set[str]:
+    """The ``type`` defaults of the models in Annotated discriminated unions."""
+    return {m.model_fields["type"].default for u in unions for m in get_args(get_args(u)[0])}
+
+
+# loc entries pydantic adds for a union member: the type tags, and the Decay union's tags
+_TAGS = _type_tags(Geometry, Light, Environment) | {"name", "coefficients"}
 _UNION_FIELDS = {"geometry", "environment", "decay"}
 
 

@@ -11,7 +11,7 @@ float32 range). ``srgb8`` output then tone maps, clamps to [0, 1] and sRGB-encod
   out = M_out v. For v > 1e4 the ratio is evaluated in its divided-through form (no overflow).
 
 sRGB: 12.92 x for x <= 0.0031308, else 1.055 x^(1/2.4) - 0.055; 8-bit = floor(255 x + 0.5)
-(evaluated exactly by a binary search in the 255 code thresholds).
+(evaluated exactly from the 255 code thresholds: a start-table lookup, then a step or two up).
 Alpha is written linearly.
 """
 
@@ -22,10 +22,11 @@ import math
 import numpy as np
 from numba import njit
 
+from texgraph.imagecodec import SRGB8_THRESHOLDS
 from texgraph.kernels.parallel import run
+from texgraph.kernels.shade import F32_MAX
 
 TONEMAPS = {"none": 0, "reinhard": 1, "aces-fitted": 2}
-_F32_MAX = 3.4028234663852886e38
 
 
 @njit(cache=True, nogil=True)
@@ -36,13 +37,11 @@ def _rrt_odt(v):
 
 
 def _srgb_thresholds() -> np.ndarray:
-    """Linear values where the 8-bit sRGB code steps from k - 1 to k (k = 1..255), then a
+    """imagecodec's 255 thresholds (where the 8-bit sRGB code steps from k - 1 to k), then a
     start table: code(x) = #(thresholds <= x) equals floor(255 encode(x) + 0.5) exactly,
     found from the code at floor(x * LUT) / LUT by stepping up (at most a step or two)."""
-    y = (np.arange(1, 256) - 0.5) / 255.0
-    thr = np.where(y <= 0.04045, y / 12.92, ((y + 0.055) / 1.055) ** 2.4)
-    start = np.searchsorted(thr, np.arange(_LUT + 1) / _LUT, side="right")
-    return np.concatenate([thr, start.astype(np.float64)])
+    start = np.searchsorted(SRGB8_THRESHOLDS, np.arange(_LUT + 1) / _LUT, side="right")
+    return np.concatenate([SRGB8_THRESHOLDS, start.astype(np.float64)])
 
 
 _LUT = 4096
@@ -63,7 +62,7 @@ def _srgb8(x, thr):
 
 @njit(cache=True, nogil=True)
 def finish_linear_kernel(lo, hi, pix2pt, rgb, alpha, bg, bg_img, use_bg_img, scale, out):
-    # (helpers returning tuples cost ~15x here, so the composite is written out inline)
+    # (array-taking helpers, even forceinline, cost ~7x here, so the composite is inline)
     for i in range(lo, hi):
         j = i if use_bg_img else 0
         r, g, b = float(bg_img[j, 0]), float(bg_img[j, 1]), float(bg_img[j, 2])
@@ -76,9 +75,9 @@ def finish_linear_kernel(lo, hi, pix2pt, rgb, alpha, bg, bg_img, use_bg_img, sca
             r = a * rgb[k, 0] + (1.0 - a) * r
             g = a * rgb[k, 1] + (1.0 - a) * g
             b = a * rgb[k, 2] + (1.0 - a) * b
-        out[i, 0] = min(r * scale, _F32_MAX)
-        out[i, 1] = min(g * scale, _F32_MAX)
-        out[i, 2] = min(b * scale, _F32_MAX)
+        out[i, 0] = min(r * scale, F32_MAX)
+        out[i, 1] = min(g * scale, F32_MAX)
+        out[i, 2] = min(b * scale, F32_MAX)
         out[i, 3] = a
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterable
 
@@ -77,14 +78,8 @@ def render(graph: Graph | str | dict, scene=None, width: int = 512, height: int 
 
     graph = load(graph)
     scene = load_scene(scene)
-    engine = engine or default_engine()
-
-    def evaluate(ctx: EvalContext, channels: tuple[str, ...]):
-        with _image_root(graph):
-            out, st = engine.evaluate(graph, ctx, channels)
-        return out, st.to_dict()
-
-    image, stats = render_scene(scene, int(width), int(height), evaluate, time=float(time),
+    evaluate_on = functools.partial(evaluate, graph, engine=engine)  # (ctx, channels)
+    image, stats = render_scene(scene, int(width), int(height), evaluate_on, time=float(time),
                                 graph_channels=frozenset(graph.outputs), output=output,
                                 supersample=supersample)
     return (image, stats) if return_stats else image

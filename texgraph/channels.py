@@ -6,13 +6,18 @@ defaults below. ``diffuse``, ``specular``, ``ambient`` (the k reflectances), ``o
 [0, MAX_SHININESS]; ``height`` is unbounded (surface units scaled by the bump strength);
 ``normal`` is a tangent-space vector (renormalised by the renderer, (0, 0, 1) = unperturbed).
 ``ambient`` defaults to the diffuse channel (ka = kd), as most material editors do.
+Colour to float (luminance) uses ``LUMA``, the Rec. 709 weights on linear RGB.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 MAX_SHININESS = 1.0e4
+LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)  # Rec. 709 / sRGB primaries, linear
+LUMA.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -36,5 +41,3 @@ CHANNELS: dict[str, Channel] = {c.name: c for c in (
     Channel("normal", "vector", (0.0, 0.0, 1.0), None, None, "tangent-space normal"),
     Channel("reflectivity", "float", 0.0, 0.0, 1.0, "weight of the environment reflection"),
 )}
-
-COLOR_CHANNELS = tuple(n for n, c in CHANNELS.items() if c.socket != "float")

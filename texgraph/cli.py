@@ -11,10 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .channels import CHANNELS
 from .errors import EvaluationError, GraphError
 
-# Data channels are written linear; the others are colours, written as 8-bit sRGB.
-LINEAR_CHANNELS = {"height", "normal", "shininess", "opacity", "reflectivity"}
+# Data channels are written linear; the colour channels are written as 8-bit sRGB.
+LINEAR_CHANNELS = {name for name, ch in CHANNELS.items() if ch.socket != "color"}
 
 
 def _size(text: str) -> tuple[int, int]:

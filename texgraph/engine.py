@@ -19,12 +19,11 @@ import numpy as np
 
 from . import diagnostics
 from .cache import ResultCache
-from .channels import CHANNELS
+from .channels import CHANNELS, LUMA
 from .context import EvalContext
 from .errors import EvaluationError, GraphError, Problem
 from .graph import Graph, Link, Literal, Ref
 
-LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)  # Rec. 709 / sRGB primaries, linear
 FLOAT_LIMIT = np.float32(1e30)
 
 
@@ -122,23 +121,24 @@ class Engine:
 
     # -- hashing -----------------------------------------------------------------------
     def node_hashes(self, graph: Graph, order: list[str], time: float) -> dict[str, str]:
+        """Hash of each node in ``order`` (inputs first): its static ``Node.digest`` (type,
+        params, literal inputs), its links with their upstream hashes, the time when it or
+        an upstream node is time-dependent, and the spec's cache token (e.g. file mtime)."""
         hashes: dict[str, str] = {}
         timed: dict[str, bool] = {}
         for nid in order:
             node = graph.nodes[nid]
             spec = node.spec
             is_timed = bool(spec.time_dependent(node.params))
-            parts = []
+            links = []
             for name, ref in sorted(node.inputs.items()):
                 if isinstance(ref, Link):
                     is_timed |= timed[ref.node]
-                    parts.append((name, hashes[ref.node], ref.output))
-                else:
-                    parts.append((name, "lit", ref.value))
+                    links.append((name, hashes[ref.node], ref.output))
             timed[nid] = is_timed
             token = spec.cache_token(node.params) if spec.cache_token else None
-            payload = json.dumps([spec.type, node.params, parts, time if is_timed else None,
-                                  token], sort_keys=True, default=str)
+            payload = json.dumps([node.digest, links, time if is_timed else None, token],
+                                 sort_keys=True, default=str)
             hashes[nid] = hashlib.blake2b(payload.encode(), digest_size=16).hexdigest()
         return hashes
 
@@ -189,20 +189,17 @@ class Engine:
         return results[node_id], stats
 
     @staticmethod
-    def _needed(graph: Graph, roots: list[str]) -> set[str]:
-        """Nodes needed on this context: reachable from roots without crossing a
-        differential input (those are evaluated on the stacked context instead)."""
-        needed: set[str] = set()
+    def _needed(graph: Graph, roots: list[str]) -> dict[str, set[str]]:
+        """Nodes needed on this context, each with its direct links: reachable from roots
+        without crossing a differential input (those are evaluated on the stacked context
+        instead)."""
+        needed: dict[str, set[str]] = {}
         stack = list(roots)
         while stack:
             nid = stack.pop()
-            if nid in needed:
-                continue
-            needed.add(nid)
-            node = graph.nodes[nid]
-            diff = set(node.spec.differential_inputs)
-            stack.extend(r.node for name, r in node.inputs.items()
-                         if isinstance(r, Link) and name not in diff)
+            if nid not in needed:
+                needed[nid] = Engine._direct_links(graph, nid)
+                stack.extend(needed[nid])
         return needed
 
     def _run(self, graph: Graph, ctx: EvalContext, roots: list[str], stats: EvalStats,
@@ -218,8 +215,8 @@ class Engine:
         # plus what the byte-bounded cache keeps, not every node's arrays at once.
         keep = set(roots)
         pending: dict[str, int] = {}
-        for nid in needed:
-            for up in self._direct_links(graph, nid):
+        for links in needed.values():
+            for up in links:
                 pending[up] = pending.get(up, 0) + 1
         results: dict[str, dict[str, np.ndarray]] = {}
         for nid in order:
@@ -232,9 +229,9 @@ class Engine:
                 stats.nodes_cached += 1
                 stats.cached.append(nid)
             else:
-                results[nid] = self._eval_node(graph, nid, ctx, results, stats)
+                results[nid] = self._eval_node(graph, nid, ctx, results, stats, hashes)
                 self.cache.put(key, results[nid])
-            for up in self._direct_links(graph, nid):
+            for up in needed[nid]:
                 pending[up] -= 1
                 if pending[up] == 0 and up not in keep:
                     results.pop(up, None)
@@ -249,8 +246,8 @@ class Engine:
                 if isinstance(r, Link) and name not in diff}
 
     def _eval_node(self, graph: Graph, nid: str, ctx: EvalContext,
-                   results: dict[str, dict[str, np.ndarray]], stats: EvalStats
-                   ) -> dict[str, np.ndarray]:
+                   results: dict[str, dict[str, np.ndarray]], stats: EvalStats,
+                   hashes: dict[str, str]) -> dict[str, np.ndarray]:
         node = graph.nodes[nid]
         spec = node.spec
         t0 = _time.perf_counter()
@@ -261,7 +258,9 @@ class Engine:
             if ispec.name in spec.differential_inputs and isinstance(ref, Link):
                 if diff_ctx is None:
                     diff_ctx = ctx.differential_stack(float(node.params.get("step", 0.0)))
-                sub = self._run(graph, diff_ctx, [ref.node], stats)
+                # Node hashes depend on the graph and the time only (not the context
+                # key), and the stacked context keeps the time: reuse this run's hashes.
+                sub = self._run(graph, diff_ctx, [ref.node], stats, hashes=hashes)
                 inputs[ispec.name] = self._input(graph, ref, ispec.socket, sub, diff_ctx.n)
             elif ispec.name in spec.differential_inputs:
                 value = ref.value if isinstance(ref, Literal) else ispec.default

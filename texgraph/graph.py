@@ -13,11 +13,12 @@ Links are ``"id"`` (the node's first output) or ``"id.output"``.
 from __future__ import annotations
 
 import difflib
+import functools
+import hashlib
 import json
 import math
 import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,13 +26,15 @@ from typing import Any
 from . import nodes as _nodes  # noqa: F401  (registers every node type)
 from .channels import CHANNELS
 from .errors import GraphError, Problem
+from .imageio import write_atomic
 from .spec import REGISTRY, NodeSpec
-from .values import check_literal, check_param, describe
+from .values import check_literal, check_param, describe, finite_number
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("texgraph", "name", "description", "nodes", "outputs")
 ID_PATTERN = re.compile(r"^[^\W\d][\w\-]{0,63}$")
 MAX_NODES = 100_000
+LAYER_FIELDS = ("input", "mode", "opacity", "mask")  # the fields of a ``layers`` entry
 
 
 @dataclass(frozen=True)
@@ -53,15 +56,25 @@ Ref = Link | Literal
 
 @dataclass
 class Node:
+    """A validated node. Plain data, read-only once loaded: ``digest`` is computed once."""
+
     id: str
     type: str
     params: dict[str, Any]  # every declared param, validated, defaults filled in
     inputs: dict[str, Ref]  # connected or literal inputs only (others take their default)
-    raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
     def spec(self) -> NodeSpec:
         return REGISTRY[self.type]
+
+    @functools.cached_property
+    def digest(self) -> str:
+        """Hash of what identifies the node apart from its upstream nodes: type, params and
+        literal inputs (the engine adds links, time and cache tokens per evaluation)."""
+        literals = [(name, ref.value) for name, ref in sorted(self.inputs.items())
+                    if isinstance(ref, Literal)]
+        payload = json.dumps([self.type, self.params, literals], sort_keys=True, default=str)
+        return hashlib.blake2b(payload.encode(), digest_size=16).hexdigest()
 
 
 @dataclass
@@ -86,19 +99,9 @@ class Graph:
 
 
 def write_text_atomic(path: Path, text: str) -> None:
+    """Write UTF-8 text atomically (imageio.write_atomic), creating the folder if needed."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fchmod(f.fileno(), 0o644)  # mkstemp makes it 0600; a written file is public
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, text.encode("utf-8"))
 
 
 def parse_json(text: str | bytes) -> Any:
@@ -233,9 +236,9 @@ def _stack_refs(node_id: str, entries: list, nodes: dict, problems: list
             problems.append(Problem(node_id, where, f"expected an object, got {describe(entry)}"))
             continue
         for key in entry:
-            if key not in ("input", "mode", "opacity", "mask"):
+            if key not in LAYER_FIELDS:
                 problems.append(Problem(node_id, f"{where}.{key}", "unknown layer field"
-                                        + _suggest(key, ("input", "mode", "opacity", "mask"))))
+                                        + _suggest(key, LAYER_FIELDS)))
         if "input" not in entry:
             problems.append(Problem(node_id, f"{where}.input",
                                     "missing: each layer needs an input"))
@@ -252,7 +255,6 @@ def _stack_refs(node_id: str, entries: list, nodes: dict, problems: list
                                     f"{describe(mode)}{_suggest(str(mode), BLEND_MODES)}"))
         op = entry.get("opacity", 1.0)
         try:
-            from .values import finite_number
             op = finite_number(op)
             if not 0.0 <= op <= 1.0:
                 raise ValueError(f"{op:g} is outside [0, 1]")
@@ -319,7 +321,7 @@ def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
             inputs[key] = r
     if len(problems) > n_before:
         return None
-    return Node(node_id, ntype, params, inputs, raw)
+    return Node(node_id, ntype, params, inputs)
 
 
 def find_cycle(deps: dict[str, list[str]]) -> list[str] | None:

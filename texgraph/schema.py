@@ -16,7 +16,9 @@ from pydantic import BaseModel, ConfigDict, Field, create_model
 
 from . import nodes as _nodes  # noqa: F401
 from .channels import CHANNELS
+from .graph import ID_PATTERN
 from .spec import REGISTRY, ParamSpec
+from .values import SEED_MAX
 
 Number = Annotated[float, Field(allow_inf_nan=False)]
 Triple = tuple[Number, Number, Number]
@@ -38,7 +40,7 @@ def _param_type(p: ParamSpec) -> Any:
         return Annotated[float, Field(allow_inf_nan=False, **bounds)]
     if p.kind in ("int", "seed"):
         return Annotated[int, Field(**bounds)] if p.kind == "int" else \
-            Annotated[int, Field(ge=0, le=2**31 - 1)]
+            Annotated[int, Field(ge=0, le=SEED_MAX)]
     if p.kind == "bool":
         return bool
     if p.kind == "enum":
@@ -94,11 +96,13 @@ def graph_model() -> type[BaseModel]:
         __doc__="A texgraph/1 material graph.",
         texgraph=(Literal[1], Field(..., description="format version")),
         name=(str, "untitled"), description=(str, ""),
-        nodes=(dict[Annotated[str, Field(pattern=r"^[^\W\d][\w\-]{0,63}$")], union], {}),
+        nodes=(dict[Annotated[str, Field(pattern=ID_PATTERN.pattern)], union], {}),
         outputs=(outputs, Field(default_factory=outputs)))
 
 
+@lru_cache(maxsize=1)
 def graph_json_schema() -> dict[str, Any]:
+    """The texgraph/1 JSON Schema, built once: the dict is shared, do not modify it."""
     schema = graph_model().model_json_schema()
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["$id"] = "https://texgraph.dev/schema/texgraph-1.json"

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .spec import InputSpec, ParamSpec
+from .spec import ParamSpec
 
 MAX_STRING = 64 << 20  # a param string (e.g. an embedded data: URI) is at most 64 MiB
 MAX_LIST = 100_000
@@ -137,7 +137,3 @@ def check_literal(socket: str, value: Any) -> Any:
     if socket == "float":
         return finite_number(value)
     return triple(value, "a colour" if socket == "color" else "a vector")
-
-
-def default_literal(spec: InputSpec) -> Any:
-    return spec.default

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..channels import LUMA
 from ..spec import InputSpec as I
 from ..spec import NodeSpec, register
 from ..spec import OutputSpec as O
@@ -147,7 +148,7 @@ def _clamp(ctx, inputs, params):
     lo, hi = params["min"], params["max"]
     if lo > hi:
         lo, hi = hi, lo
-    return {"value": np.clip(inputs["value"], lo, hi).astype(F32)}
+    return {"value": np.clip(inputs["value"], lo, hi).astype(F32, copy=False)}
 
 
 register(NodeSpec(
@@ -190,8 +191,8 @@ register(NodeSpec(
     "invert", "1 - x, for a float (`value`) and for a colour (`color`).", "math",
     (I("value", "float", 0.0, "float to invert"), I("color", "color", 0.0, "colour to invert")),
     (O("value", "float", "1 - value"), O("color", "color", "1 - color per channel")), (),
-    lambda ctx, inputs, params: {"value": (1.0 - inputs["value"]).astype(F32),
-                                 "color": (1.0 - inputs["color"]).astype(F32)}))
+    lambda ctx, inputs, params: {"value": (1.0 - inputs["value"]).astype(F32, copy=False),
+                                 "color": (1.0 - inputs["color"]).astype(F32, copy=False)}))
 
 
 def _mix(ctx, inputs, params):
@@ -199,7 +200,7 @@ def _mix(ctx, inputs, params):
     if params["clamp_factor"]:
         f = np.clip(f, 0.0, 1.0)
     a, b = inputs["a"], inputs["b"]
-    return {"color": (a + f[:, None] * (b - a)).astype(F32)}
+    return {"color": (a + f[:, None] * (b - a)).astype(F32, copy=False)}
 
 
 register(NodeSpec(
@@ -214,13 +215,12 @@ def color_ramp(t: np.ndarray, stops, interpolation: str) -> np.ndarray:
     """Colour at t from sorted stops. Below the first / above the last stop the end colours
     hold. ``linear`` interpolates, ``constant`` holds the colour of the stop at or below t,
     ``smooth`` uses a smoothstep between neighbouring stops. NaN t takes the first colour."""
+    if len(stops) == 1:
+        return np.tile(np.asarray(stops[0][1], F32), (t.shape[0], 1))
     pos = np.array([s[0] for s in stops])
     col = np.array([s[1] for s in stops], np.float64)
     t = np.nan_to_num(t.astype(np.float64), nan=pos[0])
-    k = np.clip(np.searchsorted(pos, t, side="right"), 1, len(pos) - 1) if len(pos) > 1 else \
-        np.ones(t.shape, int)
-    if len(pos) == 1:
-        return np.tile(col[0].astype(F32), (t.shape[0], 1))
+    k = np.clip(np.searchsorted(pos, t, side="right"), 1, len(pos) - 1)
     p0, p1 = pos[k - 1], pos[k]
     span = p1 - p0
     f = np.clip(np.where(span > 0, (t - p0) / np.where(span > 0, span, 1.0), 1.0), 0.0, 1.0)
@@ -235,7 +235,7 @@ def color_ramp(t: np.ndarray, stops, interpolation: str) -> np.ndarray:
 
 def _ramp(ctx, inputs, params):
     c = color_ramp(inputs["t"], params["stops"], params["interpolation"])
-    return {"color": c, "value": (c @ np.array([0.2126, 0.7152, 0.0722], F32)).astype(F32)}
+    return {"color": c, "value": (c @ LUMA).astype(F32, copy=False)}
 
 
 register(NodeSpec(
@@ -251,7 +251,7 @@ register(NodeSpec(
 
 def _combine(ctx, inputs, params):
     c = np.stack([inputs["r"], inputs["g"], inputs["b"]], axis=1)
-    return {"color": c.astype(F32), "vector": c.astype(np.float64)}
+    return {"color": c.astype(F32, copy=False), "vector": c.astype(np.float64)}
 
 
 register(NodeSpec(

@@ -22,15 +22,22 @@ def _vectorised(fn):
 
 
 sin, sin_coarse = _vectorised(fm.sin), _vectorised(fm.sin_coarse)
-log2, log2_coarse = _vectorised(fm.log2), _vectorised(fm.log2_coarse)
-exp2, exp2_coarse = _vectorised(fm.exp2), _vectorised(fm.exp2_coarse)
-sinc = _vectorised(fm.sinc)
+log2 = _vectorised(fm.log2)
+exp2_coarse = _vectorised(fm.exp2_coarse)
 
 
 @njit(error_model="numpy")
 def _sinc2(a, b, out):
     for i in range(a.shape[0]):
         out[i] = fm.sinc2(a[i], b[i])
+
+
+def sinc(x):
+    """sinc2(x, 0): exactly sin(x) / x as the filter computes it (the 0 factor is 1 / 1)."""
+    x = np.asarray(x, np.float64).ravel()
+    out = np.empty_like(x)
+    _sinc2(x, np.zeros_like(x), out)
+    return out
 
 
 RNG = np.random.default_rng(11)
@@ -45,11 +52,9 @@ def test_sin_is_within_1e15_of_libm_over_its_range():
     assert sin([0.0])[0] == 0.0 and sin([1e-300])[0] == 1e-300  # exact where sin x = x
 
 
-def test_coarse_sine_log_and_exp_meet_their_filter_bounds():
+def test_coarse_sine_and_exp_meet_their_filter_bounds():
     x = RNG.uniform(-1e3, 1e3, 200_000)
     assert np.abs(sin_coarse(x) - np.sin(x)).max() <= 4e-6
-    y = np.exp(RNG.uniform(-700, 700, 200_000))
-    assert np.abs(log2_coarse(y) - np.log2(y)).max() <= 3e-6
     z = RNG.uniform(-1000, 1000, 200_000)
     assert np.abs(exp2_coarse(z) / np.exp2(z) - 1.0).max() <= 2e-7
 
@@ -64,12 +69,12 @@ def test_log2_is_within_1e12_and_exact_at_powers_of_two():
     assert log2([5e-324])[0] == -1022.0  # subnormals read as the smallest normal number
 
 
-def test_exp2_is_within_1e14_relative_and_clamps():
+def test_exp2_coarse_is_within_2e7_relative_exact_at_integers_and_clamps():
     z = np.concatenate([RNG.uniform(-1000, 1000, 300_000), RNG.uniform(-1, 1, 100_000)])
-    assert np.abs(exp2(z) / np.exp2(z) - 1.0).max() <= 1e-14
+    assert np.abs(exp2_coarse(z) / np.exp2(z) - 1.0).max() <= 2e-7
     k = np.arange(-1000, 1001, dtype=np.float64)
-    assert (exp2(k) == np.exp2(k)).all()
-    got = exp2([2000.0, np.inf, -np.inf, np.nan, -5000.0])
+    assert (exp2_coarse(k) == np.exp2(k)).all()
+    got = exp2_coarse([2000.0, np.inf, -np.inf, np.nan, -5000.0])
     assert got.tolist() == [2.0 ** 1000, 2.0 ** 1000, 2.0 ** -1000, 2.0 ** -1000, 2.0 ** -1000]
     assert np.isfinite(got).all()
 

@@ -11,6 +11,7 @@ Conventions
 * Footprint: ``duv_dx`` / ``duv_dy`` (N, 2) float32 are the uv changes from one sample to the
   next along the two sample axes (screen x and y in a render, columns and rows in a bake).
   ``dp_width`` (N,) float32 is the sample spacing in object space (the larger axis).
+  A bake holds them (and the tangents) as broadcast views of one value: ``footprint_uniform``.
 * ``dpdu`` / ``dpdv`` (N, 3) float32: the surface tangents (derivative of p with respect to uv),
   used to shift a context along the surface for differentials (bump, height_to_normal).
 * ``grid``: (H, W) when the samples form a row-major image grid, else None.
@@ -62,6 +63,14 @@ class EvalContext:
         return int(self.uv.shape[0])
 
     @property
+    def footprint_uniform(self) -> bool:
+        """True when the footprint fields (duv_dx, duv_dy, dp_width, dpdu, dpdv) are broadcast
+        views of one sample's values (stride 0, as in a bake grid): consumers may then read
+        row 0 for all samples instead of expanding N rows."""
+        return self.n > 0 and all(a.strides[0] == 0 for a in (
+            self.duv_dx, self.duv_dy, self.dp_width, self.dpdu, self.dpdv))
+
+    @property
     def duv_width(self) -> np.ndarray:
         """Isotropic uv footprint (N,) float32: the longer of the two sample steps."""
         a = np.hypot(self.duv_dx[:, 0], self.duv_dx[:, 1])
@@ -101,12 +110,6 @@ class EvalContext:
         return EvalContext.stack([self, self.shifted(s, 0.0, tag + "u"),
                                   self.shifted(0.0, s, tag + "v")],
                                  key=f"{self.key}+{tag}stack")
-
-    def subset(self, index: np.ndarray, key: str) -> EvalContext:
-        """The samples selected by ``index`` (an integer or boolean array); grid is dropped."""
-        return EvalContext(self.uv[index], self.p[index], self.duv_dx[index],
-                           self.duv_dy[index], self.dp_width[index], self.dpdu[index],
-                           self.dpdv[index], self.time, None, key)
 
     @staticmethod
     def stack(parts: list[EvalContext], key: str | None = None) -> EvalContext:

@@ -20,10 +20,9 @@ import numpy as np
 from numba import njit
 
 from .lowlevel import stack_array
-from .noise import _FM, BLOCK, load_block
+from .noise import _FM, _ILIM, BLOCK, load_block
 
 M32 = 0xFFFFFFFF
-_ILIM = 2.0**62
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)

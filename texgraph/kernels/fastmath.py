@@ -1,4 +1,4 @@
-"""Branch-free float64 sin, log2 and exp2 that LLVM can vectorise.
+"""Branch-free float64 sin, log2, exp2 and sinc that LLVM can vectorise.
 
 Why: numba lowers ``np.sin`` / ``np.exp`` / ``np.log2`` to scalar libm calls (no SVML here),
 which keeps a loop that calls them from vectorising: in marble's filter they cost more than
@@ -7,11 +7,13 @@ instead of branches, inlined into the caller's loop. ``error_model="numpy"``: nu
 (Python) model guards every float division with a ZeroDivisionError branch, which alone
 keeps a loop scalar; callers that divide should use it too.
 
-Accuracy (tests/test_fastmath.py against NumPy): ``sin`` within 1e-15 absolute for
-|x| <= SIN_LIMIT (Cody-Waite reduction by pi in three parts, k * part exact for
-|k| < 2**28; callers route larger arguments to ``np.sin``); ``log2`` within 1e-12 absolute
-for finite x > 0; ``exp2`` within 1e-14 relative for x in [-1000, 1000] (clamped there, so
-2**-1000 stands in for 0 and nothing overflows). About 5 ns per value in a vectorised loop
+Accuracy (tests/test_fastmath.py against NumPy): ``sin`` within 1e-15 absolute for |x| <=
+SIN_LIMIT (Cody-Waite reduction by pi in three parts, k * part exact for |k| < 2**28;
+callers route larger arguments to ``np.sin``); ``log2`` within 1e-12 absolute for finite x >
+0 (exact at powers of two). The ``_coarse`` variants are for filter weights: ``sin_coarse``
+within 4e-6 absolute, ``exp2_coarse`` within 2e-7 relative for x in [-1000, 1000] (clamped
+there, so 2**-1000 stands in for 0 and nothing overflows; exact at integers); ``sinc2``
+(built on ``sin_coarse``) within 5e-6 per factor. About 5 ns per value in a vectorised loop
 on this machine against 36 ns for numba's ``np.sin``.
 """
 
@@ -125,14 +127,6 @@ def log2(x):
 
 
 @njit(forceinline=True, nogil=True, error_model="numpy")
-def log2_coarse(x):
-    """log2(x) within 3e-6 (series to t**5), for filter weights."""
-    e, t = _log2_split(x)
-    t2 = t * t
-    return e + t * (2.0 + t2 * (2.0 / 3.0 + t2 * (2.0 / 5.0))) * (1.0 / _LN2)
-
-
-@njit(forceinline=True, nogil=True, error_model="numpy")
 def _exp2_split(x):
     """(k, f, 2**k): x = k + f / ln 2 with k an integer and |f| <= ln(2) / 2; x clamped to
     [-1000, 1000] (NaN reads as -1000) so 2**k stays a normal number."""
@@ -141,16 +135,6 @@ def _exp2_split(x):
     scale = _bits_to_f64((_f64_to_bits(k + 6755399441055744.0) - 0x4338000000000000
                           + 1023) << 52)
     return (x - k) * _LN2, scale
-
-
-@njit(forceinline=True, nogil=True, error_model="numpy")
-def exp2(x):
-    """2**x, x clamped to [-1000, 1000]; Taylor of e**f to f**11."""
-    f, scale = _exp2_split(x)
-    p = 1.0 + f * (1.0 + f * (1.0 / 2.0 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (
-        1.0 / 120.0 + f * (1.0 / 720.0 + f * (1.0 / 5040.0 + f * (1.0 / 40320.0 + f * (
-            1.0 / 362880.0 + f * (1.0 / 3628800.0 + f * (1.0 / 39916800.0)))))))))))
-    return p * scale
 
 
 @njit(forceinline=True, nogil=True, error_model="numpy")
@@ -173,15 +157,10 @@ def _sinc_parts(x):
 
 
 @njit(forceinline=True, nogil=True, error_model="numpy")
-def sinc(x):
-    """sin(x) / x for x >= 0 (1 near 0; 0 beyond SIN_LIMIT or for NaN)."""
-    num, den = _sinc_parts(x)
-    return num / den
-
-
-@njit(forceinline=True, nogil=True, error_model="numpy")
 def sinc2(a, b):
-    """sinc(a) sinc(b) with one division (divisions dominate a vectorised loop)."""
+    """sin(a) / a * sin(b) / b for a, b >= 0 with one division (divisions dominate a
+    vectorised loop); each factor is 1 near 0 and 0 beyond SIN_LIMIT or for NaN, so
+    sinc2(x, 0) is sinc(x) exactly."""
     na, da = _sinc_parts(a)
     nb, db = _sinc_parts(b)
     return (na * nb) / (da * db)

@@ -257,19 +257,27 @@ def aa_weight(t, F):
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
+def octave_count(d, inv_log_lac):
+    """How many octaves a footprint d > 0 allows, fractional and unclamped:
+    (1 - log2 d) / log2 lacunarity (texgraph.noise, ``footprint``). The one rule for the
+    fractal kernels and marble's filter; the caller clamps and handles d <= 0 (no limit)."""
+    return (1.0 - fastmath.log2(min(max(d, 1e-300), 1e300))) * inv_log_lac
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM)
 def prepare(fw, b0, m, inv_log_lac, na, F):
     """na[j] = how many octaves the footprint allows (fractional; 99 = no limit), from fw
     (N,) or (1,); returns the block's (lowest, highest) count."""
     if fw.shape[0] == 1:
         d = np.float64(fw[0])
-        c = min(max((1.0 - math.log2(d)) * inv_log_lac if d > 0 else 99.0, -1.0), 99.0)
+        c = min(max(octave_count(d, inv_log_lac) if d > 0 else 99.0, -1.0), 99.0)
         for j in range(m):
             na[j] = F(c)
         return c, c
     fwb = fw[b0:b0 + m]  # indexed from 0: no wrap-around selects, so the loop vectorises
     for j in range(m):
         d = np.float64(fwb[j])
-        c = (1.0 - fastmath.log2(min(max(d, 1e-300), 1e300))) * inv_log_lac
+        c = octave_count(d, inv_log_lac)
         na[j] = F(min(max(c if d > 0 else 99.0, -1.0), 99.0))
     low, top = F(99.0), F(-1.0)
     for j in range(m):
@@ -327,61 +335,11 @@ def combine(mode, m, o, ncomp, low, n, amp, na, aa, acc, prev, offset, feedback,
         accumulate(mode, m, o, n, amp, aa, acc, prev, offset, feedback, mean_abs, mean_r, F)
 
 
-@njit(cache=True, nogil=True, fastmath=_FM)
-def fractal3(lo, hi, p, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F, out):
-    """Fractal sum of 3-D noise over rows [lo, hi) of p (N, >= 3) float64 into out (N,) F.
-
-    Octave i (0 <= i < ceil(octaves)) is noise(xf(p) * lac**i + i * _STEP) with amplitude
-    gain**i, times min(1, octaves - i) (fractional octaves), times its footprint fade.
-    ``fw`` (N,) or (1,) float32: footprint in noise units (0 = none). ``period`` > 0 tiles
-    octave i with period round(period * lac**i). mode: FBM, TURBULENCE or RIDGED.
-    """
-    bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
-        stack_array(BLOCK, np.float64)
-    ix0, ix1 = stack_array(BLOCK, np.int32), stack_array(BLOCK, np.int32)
-    iy0, iy1 = stack_array(BLOCK, np.int32), stack_array(BLOCK, np.int32)
-    iz0, iz1 = stack_array(BLOCK, np.int32), stack_array(BLOCK, np.int32)
-    fx, fy, fz = stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F)
-    na, aa, n = stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F)
-    acc, prev = stack_array(BLOCK, F), stack_array(BLOCK, F)
-    octaves = min(max(octaves, 0.0), float(MAX_OCTAVES))
-    nmax = int(np.ceil(octaves))
-    inv_log_lac = 1.0 / max(math.log2(lac), 1e-9)
-    mean_abs = F(ABS_MEAN3)
-    mean_r = F(offset * offset - 2.0 * offset * ABS_MEAN3 + SQ_MEAN3)
-    off, fb = F(offset), F(feedback)
-    for b0 in range(lo, hi, BLOCK):
-        m = min(BLOCK, hi - b0)
-        load_block(p, xf, b0, m, bx, by, bz)
-        low, top = prepare(fw, b0, m, inv_log_lac, na, F)
-        ncomp = min(nmax, int(np.ceil(top)))
-        for j in range(m):
-            acc[j] = F(0.0)
-            prev[j] = F(1.0)
-            n[j] = F(0.0)  # read (times a zero fade) for octaves past the footprint limit
-        f, amp = 1.0, 1.0
-        for o in range(nmax):
-            if o < ncomp:
-                per = max(1, int(round(period * f))) if period > 0 else 0
-                split(bx, m, f, o * _STEP[0], per, ix0, ix1, fx, F)
-                split(by, m, f, o * _STEP[1], per, iy0, iy1, fy, F)
-                split(bz, m, f, o * _STEP[2], per, iz0, iz1, fz, F)
-                for j in range(m):
-                    n[j] = noise3(tab, ix0[j], ix1[j], iy0[j], iy1[j], iz0[j], iz1[j],
-                                  fx[j], fy[j], fz[j], F)
-            combine(mode, m, o, ncomp, low, n, F(amp * min(1.0, octaves - o)), na, aa, acc,
-                    prev, off, fb, mean_abs, mean_r, F)
-            f *= lac
-            amp *= gain
-        for j in range(m):
-            out[b0 + j] = acc[j]
-
-
-@njit(cache=True, nogil=True, fastmath=_FM)
-def fractal4(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
-             out):
-    """``fractal3`` in 4-D: w (N,) or (1,) float64 is the fourth coordinate (time * speed),
-    scaled by each octave's frequency but never shifted, so w = 0 reproduces fractal3."""
+@njit(forceinline=True, nogil=True, fastmath=_FM)
+def _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
+             out, four):
+    """The body of fractal3 (``four`` False: w is not read) and fractal4 (True). ``four`` is a
+    literal at both call sites, so after inlining LLVM drops the other variant's code."""
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
     bw = stack_array(BLOCK, np.float64)
@@ -397,14 +355,16 @@ def fractal4(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mo
     nmax = int(np.ceil(octaves))
     inv_log_lac = 1.0 / max(math.log2(lac), 1e-9)
     ws = 1 if w.shape[0] > 1 else 0
-    mean_abs = F(ABS_MEAN4)
-    mean_r = F(offset * offset - 2.0 * offset * ABS_MEAN4 + SQ_MEAN4)
+    a_mean, s_mean = (ABS_MEAN4, SQ_MEAN4) if four else (ABS_MEAN3, SQ_MEAN3)
+    mean_abs = F(a_mean)
+    mean_r = F(offset * offset - 2.0 * offset * a_mean + s_mean)
     off, fb = F(offset), F(feedback)
     for b0 in range(lo, hi, BLOCK):
         m = min(BLOCK, hi - b0)
         load_block(p, xf, b0, m, bx, by, bz)
-        for j in range(m):
-            bw[j] = clean(w[(b0 + j) * ws])
+        if four:
+            for j in range(m):
+                bw[j] = clean(w[(b0 + j) * ws])
         low, top = prepare(fw, b0, m, inv_log_lac, na, F)
         ncomp = min(nmax, int(np.ceil(top)))
         for j in range(m):
@@ -418,13 +378,42 @@ def fractal4(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mo
                 split(bx, m, f, o * _STEP[0], per, ix0, ix1, fx, F)
                 split(by, m, f, o * _STEP[1], per, iy0, iy1, fy, F)
                 split(bz, m, f, o * _STEP[2], per, iz0, iz1, fz, F)
-                split(bw, m, f, 0.0, per, iw0, iw1, fq, F)
-                for j in range(m):
-                    n[j] = noise4(tab, ix0[j], ix1[j], iy0[j], iy1[j], iz0[j], iz1[j],
-                                  iw0[j], iw1[j], fx[j], fy[j], fz[j], fq[j], F)
+                if four:
+                    split(bw, m, f, 0.0, per, iw0, iw1, fq, F)
+                    for j in range(m):
+                        n[j] = noise4(tab, ix0[j], ix1[j], iy0[j], iy1[j], iz0[j], iz1[j],
+                                      iw0[j], iw1[j], fx[j], fy[j], fz[j], fq[j], F)
+                else:
+                    for j in range(m):
+                        n[j] = noise3(tab, ix0[j], ix1[j], iy0[j], iy1[j], iz0[j], iz1[j],
+                                      fx[j], fy[j], fz[j], F)
             combine(mode, m, o, ncomp, low, n, F(amp * min(1.0, octaves - o)), na, aa, acc,
                     prev, off, fb, mean_abs, mean_r, F)
             f *= lac
             amp *= gain
         for j in range(m):
             out[b0 + j] = acc[j]
+
+
+@njit(cache=True, nogil=True, fastmath=_FM)
+def fractal3(lo, hi, p, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F, out):
+    """Fractal sum of 3-D noise over rows [lo, hi) of p (N, >= 3) float64 into out (N,) F.
+
+    Octave i (0 <= i < ceil(octaves)) is noise(xf(p) * lac**i + i * _STEP) with amplitude
+    gain**i, times min(1, octaves - i) (fractional octaves), times its footprint fade.
+    ``fw`` (N,) or (1,) float32: footprint in noise units (0 = none). ``period`` > 0 tiles
+    octave i with period round(period * lac**i). mode: FBM, TURBULENCE or RIDGED.
+    """
+    _fractal(lo, hi, p, xf[0], xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period,
+             F, out, False)  # xf[0] stands in for the unread w
+
+
+@njit(cache=True, nogil=True, fastmath=_FM)
+def fractal4(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
+             out):
+    """``fractal3`` in 4-D: w (N,) or (1,) float64 is the fourth coordinate (time * speed),
+    scaled by each octave's frequency but never shifted. w = 0 reproduces fractal3 where no
+    octave is faded (no footprint, or fbm, whose faded octaves add 0): turbulence and ridged
+    fade octaves to the 4-D means ABS_MEAN4 / SQ_MEAN4 instead of the 3-D ones."""
+    _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
+             out, True)

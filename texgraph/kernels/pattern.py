@@ -2,7 +2,8 @@
 filtered sine (see ``marble``).
 
 Each kernel takes pattern-space points q (N, 3) float64 and per-sample box widths in the same
-units -- (N, 3) float64 for checker/bricks (one width per axis), (N,) for gradient (along t).
+units -- (N, 3) float64 for checker/bricks (one width per axis; (1, 3): one box for all
+samples), (N,) for gradient (along t).
 A width of 0 point-samples the pattern exactly; a width w > 0 returns the mean of the pattern
 over [q - w/2, q + w/2] (per axis), computed from the antiderivative of the pattern, so the
 result is exact for the box however many cells it covers (bricks: up to MAX_ROWS rows, beyond
@@ -16,14 +17,13 @@ import numpy as np
 from numba import njit
 
 from . import fastmath as fm
+from .cells import M32, cell_hash
 from .lowlevel import lut, stack_array
+from .noise import BLOCK, octave_count
 
 MAX_ROWS = 64
-BLOCK = 256
 _TINY = 1e-12
 _BIG = 1e15  # coordinates and widths are clamped here (NaN -> 0) so results stay finite
-_M32 = 0xFFFFFFFF
-_LN2 = 0.6931471805599453
 
 
 @njit(forceinline=True, nogil=True)
@@ -53,10 +53,12 @@ def _square_mean(t, w):
 def checker3(lo, hi, q, w, out):
     """1 on cells whose floor(x) + floor(y) + floor(z) is even, 0 on the others (box mean
     0.5 + 0.5 * prod of the per-axis square-wave means)."""
+    ws = 1 if w.shape[0] > 1 else 0
     for i in range(lo, hi):
-        s = (_square_mean(_c(q[i, 0]), abs(_c(w[i, 0])))
-             * _square_mean(_c(q[i, 1]), abs(_c(w[i, 1])))
-             * _square_mean(_c(q[i, 2]), abs(_c(w[i, 2]))))
+        k = i * ws
+        s = (_square_mean(_c(q[i, 0]), abs(_c(w[k, 0])))
+             * _square_mean(_c(q[i, 1]), abs(_c(w[k, 1])))
+             * _square_mean(_c(q[i, 2]), abs(_c(w[k, 2]))))
         out[i] = np.float32(min(max(0.5 + 0.5 * s, 0.0), 1.0))
 
 
@@ -78,36 +80,26 @@ def _pulse_mean(t0, t1, a):
     return (_pulse_int(t1, a) - _pulse_int(t0, a)) / (t1 - t0)
 
 
-@njit(forceinline=True, nogil=True)
-def _brick_hash(r, c, key):
-    h = ((r & _M32) * 0x8DA6B343 + (c & _M32) * 0xD8163841 + key) & _M32
-    h ^= h >> 16
-    h = (h * 0x7FEB352D) & _M32
-    h ^= h >> 15
-    h = (h * 0x846CA68B) & _M32
-    h ^= h >> 16
-    return h
-
-
 @njit(cache=True, nogil=True)
 def bricks(lo, hi, q, w, bw, bh, mortar, shift, seed, mask, bid):
     """Running-bond bricks in the xy plane of q: bricks bw x bh separated by mortar lines of
     width ``mortar`` (all in pattern units); row r (= floor(y / bh)) is shifted by r * shift
     brick widths. mask: box mean of 1-in-brick / 0-in-mortar; bid: the id in [0, 1) of the
-    brick under the box centre (point sampled)."""
+    brick under the box centre (point sampled; ``cells.cell_hash(row, column, 0, key)``)."""
     au = min(mortar / bw, 1.0)
     av = min(mortar / bh, 1.0)
-    key = (seed * 0x9E3779B9) & _M32
+    key = (seed * 0x9E3779B9) & M32
+    ws = 1 if w.shape[0] > 1 else 0
     for i in range(lo, hi):
         u = _c(q[i, 0]) / bw
         v = _c(q[i, 1]) / bh
-        wu = abs(_c(w[i, 0])) / bw
-        wv = abs(_c(w[i, 1])) / bh
+        wu = abs(_c(w[i * ws, 0])) / bw
+        wv = abs(_c(w[i * ws, 1])) / bh
         r = np.floor(v)
         ri = np.int64(min(max(r, -2.0**62), 2.0**62))
         c = np.floor(u + r * shift)
         ci = np.int64(min(max(c, -2.0**62), 2.0**62))
-        bid[i] = np.float32(_brick_hash(ri, ci, key) >> 8) * np.float32(1.0 / 16777216.0)
+        bid[i] = np.float32(cell_hash(ri, ci, 0, key) >> 8) * np.float32(1.0 / 16777216.0)
         if wv <= _TINY:
             val = _pulse_mean(v, v, av) * _pulse_mean(u - 0.5 * wu + r * shift,
                                                       u + 0.5 * wu + r * shift, au)
@@ -176,12 +168,12 @@ def gradient(lo, hi, q, w, kind, repeat, out):
 
 
 @njit(forceinline=True, nogil=True, error_model="numpy")
-def _axis(m, msq, lin, i, t0, t1, duv):
+def _axis(m, lin, i, t0, t1, duv):
     """The screen-axis step v = du t0[i] + dv t1[i], (du, dv) = duv[i] (object space;
     clamped, NaN -> 0): returns (lin . v, |M v|^2), its length across the veins and its
-    squared pattern-space length (msq |v|^2 when M is msq**0.5 times a rotation, msq >= 0).
-    t0, t1, duv are flattened (N * 3,) and (N * 2,): ``lut`` reads them with affine 32-bit
-    offsets, which LLVM vectorises (2-D indexing there has runtime strides)."""
+    squared pattern-space length. t0, t1, duv are flattened (N * 3,) and (N * 2,): ``lut``
+    reads them with affine 32-bit offsets, which LLVM vectorises (2-D indexing there has
+    runtime strides)."""
     a, b = np.float64(lut(duv, 2 * i)), np.float64(lut(duv, 2 * i + 1))
     vx = _c(a * lut(t0, 3 * i) + b * lut(t1, 3 * i))
     vy = _c(a * lut(t0, 3 * i + 1) + b * lut(t1, 3 * i + 1))
@@ -189,15 +181,14 @@ def _axis(m, msq, lin, i, t0, t1, duv):
     mx = m[0, 0] * vx + m[0, 1] * vy + m[0, 2] * vz
     my = m[1, 0] * vx + m[1, 1] * vy + m[1, 2] * vz
     mz = m[2, 0] * vx + m[2, 1] * vy + m[2, 2] * vz
-    len2 = msq * (vx * vx + vy * vy + vz * vz) if msq >= 0.0 else mx * mx + my * my + mz * mz
-    return lin[0] * vx + lin[1] * vy + lin[2] * vz, len2
+    return lin[0] * vx + lin[1] * vy + lin[2] * vz, mx * mx + my * my + mz * mz
 
 
 @njit(forceinline=True, nogil=True, error_model="numpy")
-def _vein_inputs(i, m, msq, lin, fw, duv_dx, duv_dy, dpdu, dpdv):
+def _vein_inputs(i, m, lin, fw, duv_dx, duv_dy, dpdu, dpdv):
     """(d, ax, ay, len2) of sample i for ``_vein_k``; branch-free."""
-    a, la = _axis(m, msq, lin, i, dpdu, dpdv, duv_dx)
-    b, lb = _axis(m, msq, lin, i, dpdu, dpdv, duv_dy)
+    a, la = _axis(m, lin, i, dpdu, dpdv, duv_dx)
+    b, lb = _axis(m, lin, i, dpdu, dpdv, duv_dy)
     d = np.float64(lut(fw, i))
     d = min(d, 1e30) if d > 0.0 else 0.0  # NaN -> 0: no footprint
     t = la + lb > 0.0  # no tangents: the isotropic footprint stands in for both axes
@@ -206,7 +197,7 @@ def _vein_inputs(i, m, msq, lin, fw, duv_dx, duv_dy, dpdu, dpdv):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv, uniform, m,
-           msq, inv_log_lac, octaves, g2, r2, var_abs, grad2, out):
+           inv_log_lac, octaves, g2, r2, var_abs, grad2, out):
     """Marble 0.5 + 0.5 sin(phase) K with phase = freq (lin[:3] . p + lin[3]) + amp turb
     (lin = d^T M, d . offset: the pattern-space coordinate across the veins).
 
@@ -224,8 +215,7 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
     sine to sin(phase) exp(-s2 / 2). Without tangents (qx = qy = 0) the footprint fw stands
     in for both axes. fw (N,) float32: the footprint in pattern units (0 = none); duv_dx,
     duv_dy (N * 2,) and dpdu, dpdv (N * 3,) float32, flattened; with ``uniform`` they hold
-    one sample's values for all (a bake). msq >= 0 promises M^T M = msq I (a scaled
-    rotation), else -1."""
+    one sample's values for all (a bake)."""
     r2_one = abs(r2 - 1.0) < 1e-9
     g2_one = abs(g2 - 1.0) < 1e-9
     consts = (np.log2(max(g2, 1e-300)), np.log2(max(r2, 1e-300)), g2 ** octaves,
@@ -233,11 +223,16 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
     ph, res = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
     ax, ay = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
     l2, dd = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
+    kk = stack_array(BLOCK, np.float64)
     args = (freq, amp, inv_log_lac, octaves, var_abs, grad2, consts)
+    per_sample = filt and not uniform
     k0 = 1.0
     if filt and uniform:  # one footprint for all samples (a bake): one filter factor
-        d, a, b, len2 = _vein_inputs(0, m, msq, lin, fw, duv_dx, duv_dy, dpdu, dpdv)
+        d, a, b, len2 = _vein_inputs(0, m, lin, fw, duv_dx, duv_dy, dpdu, dpdv)
         k0 = _vein_k(d, a, b, len2, args, r2_one, g2_one)
+    if not per_sample:
+        for j in range(BLOCK):
+            kk[j] = k0
     for b0 in range(lo, hi, BLOCK):
         nb = min(BLOCK, hi - b0)
         # gather the strided (N, k) inputs into contiguous stack arrays, then run the
@@ -246,34 +241,24 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
             i = b0 + j
             x, y, z = _c(p[i, 0]), _c(p[i, 1]), _c(p[i, 2])
             ph[j] = freq * (lin[0] * x + lin[1] * y + lin[2] * z + lin[3]) + amp * turb[i]
-        if filt and not uniform:
+        if per_sample:
             for j in range(nb):
-                dd[j], ax[j], ay[j], l2[j] = _vein_inputs(b0 + j, m, msq, lin, fw, duv_dx,
-                                                          duv_dy, dpdu, dpdv)
-            # literal flags: after inlining LLVM folds the unused power series away
-            if r2_one and g2_one:
-                for j in range(nb):
-                    res[j] = fm.sin(ph[j]) * _vein_k(dd[j], ax[j], ay[j], l2[j], args, True,
-                                                     True)
-            elif r2_one:
-                for j in range(nb):
-                    res[j] = fm.sin(ph[j]) * _vein_k(dd[j], ax[j], ay[j], l2[j], args, True,
-                                                     False)
-            else:
-                for j in range(nb):
-                    res[j] = fm.sin(ph[j]) * _vein_k(dd[j], ax[j], ay[j], l2[j], args,
-                                                     False, g2_one)
-        else:
+                dd[j], ax[j], ay[j], l2[j] = _vein_inputs(b0 + j, m, lin, fw, duv_dx, duv_dy,
+                                                          dpdu, dpdv)
             for j in range(nb):
-                res[j] = fm.sin(ph[j]) * k0
+                kk[j] = _vein_k(dd[j], ax[j], ay[j], l2[j], args, r2_one, g2_one)
+        big = 0
         for j in range(nb):
-            v = res[j]
-            if not abs(ph[j]) <= fm.SIN_LIMIT:  # beyond the fast sine's range: libm
-                k = k0
-                if filt and not uniform:
-                    k = _vein_k(dd[j], ax[j], ay[j], l2[j], args, r2_one, g2_one)
-                v = np.sin(ph[j]) * k
-            out[b0 + j] = np.float32(min(max(0.5 + 0.5 * v, 0.0), 1.0))
+            res[j] = fm.sin(ph[j]) * kk[j]
+            big += not abs(ph[j]) <= fm.SIN_LIMIT
+        # beyond the fast sine's range: libm. Only in blocks that need it: a loop this small
+        # gets if-converted, which would call np.sin (scalar libm) for every sample
+        if big:
+            for j in range(nb):
+                if not abs(ph[j]) <= fm.SIN_LIMIT:
+                    res[j] = np.sin(ph[j]) * kk[j]
+        for j in range(nb):
+            out[b0 + j] = np.float32(min(max(0.5 + 0.5 * res[j], 0.0), 1.0))
 
 
 @njit(forceinline=True, nogil=True, error_model="numpy")
@@ -283,10 +268,10 @@ def _vein_k(d, ax, ay, len2, args, r2_one, g2_one):
     summed, len2; branch-free."""
     freq, amp, inv_log_lac, octaves, var_abs, grad2, consts = args
     log2_g2, log2_r2, g2_oct, inv_1mg2, inv_r2m1 = consts
-    n = min(max((1.0 - fm.log2_coarse(max(d, 1e-300))) * inv_log_lac, 0.0), octaves)
+    n = min(max(octave_count(d, inv_log_lac), 0.0), octaves)
     n = n if d > 0.0 else octaves
     kb = fm.sinc2(0.5 * abs(freq * ax), 0.5 * abs(freq * ay))
     dropped = octaves - n if g2_one else (fm.exp2_coarse(n * log2_g2) - g2_oct) * inv_1mg2
     kept = n if r2_one else (fm.exp2_coarse(n * log2_r2) - 1.0) * inv_r2m1
     s2 = amp * amp * (var_abs * max(dropped, 0.0) + grad2 * kept * len2 * (1.0 / 36.0))
-    return kb * fm.exp2_coarse(-0.5 / _LN2 * min(s2, 1e4))
+    return kb * fm.exp2_coarse(-0.5 / fm._LN2 * min(s2, 1e4))

@@ -79,30 +79,42 @@ def _affine(params) -> np.ndarray:
     return np.hstack([transform_matrix(params), np.asarray(params["offset"], np.float64)[:, None]])
 
 
+def scaled_footprint(ctx, scale: float) -> np.ndarray:
+    """ctx.dp_width * |scale| as float32 (N,), or (1,) when one footprint stands for all (a
+    bake): formed in float64 and rounded once, capped at 1e30 (NaN stays NaN: the fractal
+    kernels read it as no footprint)."""
+    dw = ctx.dp_width[:1] if ctx.footprint_uniform else ctx.dp_width
+    return np.minimum(np.multiply(dw, abs(scale), dtype=np.float64), 1e30).astype(F32)
+
+
 def _fw(ctx, params, extra: float = 1.0) -> np.ndarray:
     """Isotropic footprint (N,) float32 in pattern units, or no limit for antialias off."""
     if params["antialias"] == "off":
         return _NO_FW
-    s = min(footprint_scale(params) * extra, 1e30)
-    dw = ctx.dp_width
-    if dw.size and dw.strides[0] == 0:  # a bake's broadcast constant: one value for all
-        dw = dw[:1]
-    with np.errstate(over="ignore"):
-        fw = np.multiply(dw, F32(s), dtype=F32)
-    return np.minimum(fw, F32(1e30), out=fw)
+    return scaled_footprint(ctx, min(footprint_scale(params) * extra, 1e30))
 
 
 def _box(ctx, params) -> np.ndarray:
-    """Per-axis footprint box widths (N, 3) float64 in pattern space (zeros when off)."""
+    """Per-axis footprint box widths (N, 3) float64 in pattern space (zeros when off); a
+    read-only broadcast of one row when that row stands for all (off, or a uniform
+    footprint: a bake)."""
     if params["antialias"] == "off":
-        return np.zeros((ctx.n, 3))
+        return np.broadcast_to(np.zeros((1, 3)), (ctx.n, 3))
+    rows = slice(0, 1) if ctx.footprint_uniform else slice(None)
     m = transform_matrix(params)
-    dx = ctx.duv_dx.astype(np.float64)
-    dy = ctx.duv_dy.astype(np.float64)
-    du, dv = ctx.dpdu.astype(np.float64), ctx.dpdv.astype(np.float64)
+    dx = ctx.duv_dx[rows].astype(np.float64)
+    dy = ctx.duv_dy[rows].astype(np.float64)
+    du, dv = ctx.dpdu[rows].astype(np.float64), ctx.dpdv[rows].astype(np.float64)
     dpdx = (du * dx[:, :1] + dv * dx[:, 1:]) @ m.T
     dpdy = (du * dy[:, :1] + dv * dy[:, 1:]) @ m.T
-    return np.ascontiguousarray(np.minimum(np.maximum(np.abs(dpdx), np.abs(dpdy)), 1e30))
+    box = np.ascontiguousarray(np.minimum(np.maximum(np.abs(dpdx), np.abs(dpdy)), 1e30))
+    return np.broadcast_to(box, (ctx.n, 3)) if ctx.footprint_uniform else box
+
+
+def _box_arg(box: np.ndarray) -> np.ndarray:
+    """``_box`` as the pattern kernels take it: (N, 3), or one contiguous row (1, 3) for a
+    broadcast (one specialisation per kernel, nothing expanded)."""
+    return ro(np.ascontiguousarray(box[:1] if box.strides[0] == 0 else box))
 
 
 def fractal(ctx, p, xf, fw, params, mode, octaves, lacunarity=2.0, gain=0.5, offset=1.0,
@@ -211,11 +223,6 @@ def _q(ctx, inputs, params) -> np.ndarray:
     return np.ascontiguousarray(np.clip(q, -_QLIM, _QLIM))
 
 
-def _sinc(x: np.ndarray) -> np.ndarray:
-    """sin(x) / x, the box-filter factor of a sinusoid (x = half the phase width)."""
-    return np.sinc(x / np.pi)
-
-
 def _wood(ctx, inputs, params):
     q = _q(ctx, inputs, params)
     n = q.shape[0]
@@ -227,8 +234,8 @@ def _wood(ctx, inputs, params):
                     _fw(ctx, params, gs), params, kn.FBM, 2.0)
     r = np.hypot(q[:, 1], q[:, 2]) + params["distortion"] * d.astype(np.float64)
     t = 2.0 * np.pi * params["rings"] * r
-    k = 1.0 if fw is _NO_FW else _sinc(0.5 * 2.0 * np.pi * params["rings"] * fw.astype(
-        np.float64))
+    # the ring cosine box-filtered over the footprint: sin(x) / x, x = half the phase width
+    k = 1.0 if fw is _NO_FW else np.sinc(params["rings"] * fw.astype(np.float64))
     ring = 0.5 - 0.5 * np.cos(t) * k
     v = np.clip(ring + params["grain"] * grain.astype(np.float64), 0.0, 1.0)
     return {"value": v.astype(F32).reshape(n)}
@@ -270,29 +277,19 @@ def _marble(ctx, inputs, params):
     out = np.empty(n, F32)
     run(kp.marble, n, ro(p), ro(lin), ro(turb), float(params["frequency"]),
         float(params["amplitude"]), fw is not _NO_FW, *rows, uniform,
-        ro(np.ascontiguousarray(xf[:, :3])), _similarity(xf[:, :3]), 1.0 / np.log2(lac),
-        float(params["octaves"]),
+        ro(np.ascontiguousarray(xf[:, :3])), 1.0 / np.log2(lac), float(params["octaves"]),
         gain * gain, (gain * lac) ** 2, float(var_abs), GRAD2_4 if animated else GRAD2_3, out)
     return {"value": out}
 
 
-def _similarity(m: np.ndarray) -> float:
-    """s^2 when M^T M = s^2 I (a scaled rotation: lengths scale by s), else -1."""
-    msq = float(np.sum(m[:, 0] ** 2))
-    ok = np.abs(m.T @ m - msq * np.eye(3)).max() <= 1e-9 * max(msq, 1e-300)
-    return msq if ok else -1.0
-
-
 def _differentials(ctx, fw):
     """(fw, duv_dx, duv_dy, dpdu, dpdv) as read-only contiguous flat float32 arrays, and
-    whether they hold one sample for all (a bake's broadcast constants: nothing is
-    expanded)."""
+    whether they hold one sample for all: a bake's broadcast constants, or antialias off
+    (the kernel reads none of them). Nothing is expanded to N rows then."""
     fields = (ctx.duv_dx, ctx.duv_dy, ctx.dpdu, ctx.dpdv)
-    uniform = fw.shape[0] == 1 and all(a.strides[0] == 0 for a in fields)
+    uniform = fw is _NO_FW or ctx.footprint_uniform  # else _fw gave (N,) values
     if uniform:
         fields = tuple(a[:1] for a in fields)
-    elif fw.shape[0] == 1:
-        fw = np.full(ctx.n, fw[0], F32)
     return tuple(ro(np.ascontiguousarray(a, F32).reshape(-1)) for a in (fw, *fields)), uniform
 
 
@@ -324,7 +321,7 @@ register(NodeSpec(
 def _checker(ctx, inputs, params):
     q = _q(ctx, inputs, params)
     out = np.empty(q.shape[0], F32)
-    run(kp.checker3, q.shape[0], ro(q), ro(_box(ctx, params)), out)
+    run(kp.checker3, q.shape[0], ro(q), _box_arg(_box(ctx, params)), out)
     return {"value": out}
 
 
@@ -365,7 +362,7 @@ def _bricks(ctx, inputs, params):
     q = _q(ctx, inputs, params)
     n = q.shape[0]
     mask, bid = np.empty(n, F32), np.empty(n, F32)
-    run(kp.bricks, n, ro(q), ro(_box(ctx, params)), float(params["brick_width"]),
+    run(kp.bricks, n, ro(q), _box_arg(_box(ctx, params)), float(params["brick_width"]),
         float(params["brick_height"]), float(params["mortar_width"]), float(params["row_shift"]),
         int(params["seed"]), mask, bid)
     return {"mask": mask, "mortar": (1.0 - mask).astype(F32), "id": bid}

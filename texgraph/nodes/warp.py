@@ -10,30 +10,29 @@ from __future__ import annotations
 import numpy as np
 
 from .. import noise
+from ..kernels import noise as kn
 from ..spec import InputSpec as I
 from ..spec import NodeSpec, register
 from ..spec import OutputSpec as O
 from ..spec import ParamSpec as P
 from ..values import SEED_MAX
+from .procedural import fractal, scaled_footprint
+
+_IDENT = np.hstack([np.eye(3), np.zeros((3, 1))])  # [I | 0]: q = scale * p in the kernel
 
 
 def _warp(ctx, inputs, params):
     p = ctx.p if inputs["p"] is None else inputs["p"]
-    q = p * params["scale"]
-    amp = params["amplitude"]
     out = p.copy()
+    amp = params["amplitude"]
     if amp == 0.0 or params["octaves"] == 0.0:
         return {"p": out}
-    fw = ctx.dp_width.astype(np.float64) * abs(params["scale"])
+    scale = params["scale"]
+    pts, xf, fw = np.ascontiguousarray(p, np.float64), scale * _IDENT, scaled_footprint(ctx, scale)
     for k in range(3):
-        seed = (params["seed"] + k) % (SEED_MAX + 1)
-        common = dict(octaves=params["octaves"], lacunarity=params["lacunarity"],
-                      gain=params["gain"], seed=seed, footprint=fw, precision="single")
-        if params["speed"] != 0.0:
-            w = np.full(p.shape[0], ctx.time * params["speed"])
-            f = noise.fbm4(q[:, 0], q[:, 1], q[:, 2], w, **common)
-        else:
-            f = noise.fbm3(q, **common)
+        local = dict(params, seed=(params["seed"] + k) % (SEED_MAX + 1))
+        f = fractal(ctx, pts, xf, fw, local, kn.FBM, params["octaves"], params["lacunarity"],
+                    params["gain"])
         out[:, k] += amp * f.astype(np.float64)
     return {"p": out}
 

@@ -28,11 +28,10 @@ import numpy as np
 
 from texgraph.kernels.sample import sample
 
-# face: (column, row) in the cross, in face units
-_HORIZONTAL = {"+x": (2, 1), "-x": (0, 1), "+y": (1, 0), "-y": (1, 2), "+z": (3, 1),
-               "-z": (1, 1)}
-_VERTICAL = {"+x": (2, 1), "-x": (0, 1), "+y": (1, 0), "-y": (1, 2), "+z": (1, 3),
-             "-z": (1, 1)}
+# Faces are coded 2 * axis + (component <= 0): 0..5 = +x, -x, +y, -y, +z, -z.
+# (column, row) of each face in the cross, in face units:
+_CROSS = {"horizontal": np.array([(2, 1), (0, 1), (1, 0), (1, 2), (3, 1), (1, 1)], np.float64),
+          "vertical": np.array([(2, 1), (0, 1), (1, 0), (1, 2), (1, 3), (1, 1)], np.float64)}
 
 
 def _directions(directions) -> tuple[np.ndarray, np.ndarray]:
@@ -53,18 +52,22 @@ def _lookup(image, uv, lod: float, wrap) -> np.ndarray:
     return sample(pyr, uv, None, None, "bilinear", wrap)
 
 
-def latlong_uv(directions) -> np.ndarray:
-    """uv (N, 2) of unit directions in a lat-long map (see module doc)."""
-    d, _ = _directions(directions)
+def _latlong_uv(d: np.ndarray) -> np.ndarray:
+    """uv (N, 2) of unit directions d (N, 3)."""
     u = 0.5 + np.arctan2(d[:, 0], -d[:, 2]) / (2.0 * np.pi)
     v = 0.5 + np.arcsin(np.clip(d[:, 1], -1.0, 1.0)) / np.pi
     return np.stack([u, v], axis=1)
 
 
+def latlong_uv(directions) -> np.ndarray:
+    """uv (N, 2) of directions in a lat-long map (see module doc)."""
+    return _latlong_uv(_directions(directions)[0])
+
+
 def sample_latlong(image, directions, lod: float = 0.0) -> np.ndarray:
     """Linear RGB (N, 3) float32 of a lat-long environment ``image`` towards ``directions``."""
-    _, ok = _directions(directions)
-    rgb = _lookup(image, latlong_uv(directions), lod, ("repeat", "clamp"))[:, :3]
+    d, ok = _directions(directions)
+    rgb = _lookup(image, _latlong_uv(d), lod, ("repeat", "clamp"))[:, :3]
     return np.where(ok[:, None], rgb, 0.0).astype(np.float32)
 
 
@@ -79,20 +82,17 @@ def cross_layout(width: int, height: int) -> tuple[str, int]:
 
 
 def _face_coords(d: np.ndarray, layout: str):
-    """Face name per direction and face coordinates s (right), t (up) in [0, 1]."""
+    """Face code per direction (see ``_CROSS``) and face coordinates s (right), t (up) in
+    [0, 1]. Ties between components go to the first axis."""
+    rows = np.arange(d.shape[0])
     ad = np.abs(d)
     axis = np.argmax(ad, axis=1)
-    ma = np.maximum(ad[np.arange(d.shape[0]), axis], 1e-300)
+    ma = np.maximum(ad[rows, axis], 1e-300)
     x, y, z = d[:, 0] / ma, d[:, 1] / ma, d[:, 2] / ma
-    pos = d[np.arange(d.shape[0]), axis] > 0
-    face = np.where(axis == 0, np.where(pos, "+x", "-x"),
-                    np.where(axis == 1, np.where(pos, "+y", "-y"), np.where(pos, "+z", "-z")))
-    s = np.select([face == "+x", face == "-x", face == "+z"], [z, -z, -x], x)
-    t = np.select([face == "+y", face == "-y", np.isin(face, ("+x", "-x", "-z"))], [z, -z, y], y)
-    if layout == "vertical":
-        back = face == "+z"
-        s = np.where(back, x, s)
-        t = np.where(back, -y, t)
+    face = 2 * axis + ~(d[rows, axis] > 0)
+    back_s, back_t = (-x, y) if layout == "horizontal" else (x, -y)  # +z: vertical is rotated
+    s = np.choose(face, (z, -z, x, x, back_s, x))
+    t = np.choose(face, (y, y, z, -z, back_t, y))
     return face, 0.5 * (s + 1.0), 0.5 * (t + 1.0)
 
 
@@ -103,12 +103,7 @@ def sample_cube_cross(image, directions, lod: float = 0.0) -> np.ndarray:
     layout, f = cross_layout(pyr.width, pyr.height)
     d, ok = _directions(directions)
     face, s, t = _face_coords(d, layout)
-    table = _HORIZONTAL if layout == "horizontal" else _VERTICAL
-    col = np.zeros(d.shape[0])
-    row = np.zeros(d.shape[0])
-    for name, (c, r) in table.items():
-        sel = face == name
-        col[sel], row[sel] = c, r
+    col, row = _CROSS[layout][face].T
     # pixel coordinates inside the face, kept half a texel from its edges
     px = col * f + np.clip(s * f, 0.5, f - 0.5)
     py = row * f + np.clip((1.0 - t) * f, 0.5, f - 0.5)

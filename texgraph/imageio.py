@@ -22,7 +22,8 @@ Cache
 ``load_image`` keeps decoded images (linear float32 RGBA plus the MIP pyramid) in an LRU
 bounded by ``CACHE_BYTES``, keyed by (content hash, colour space): re-evaluating a graph after
 an edit elsewhere neither re-decodes nor rebuilds mipmaps. File sources are re-hashed only
-when their (device, inode, size, mtime) change.
+when their ``file_identity`` (path, device, inode, size, mtime) changes; the image node's
+cache token is the same identity.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from collections import OrderedDict
 from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
+from typing import NamedTuple
 
 import numpy as np
 from PIL import Image
@@ -141,6 +143,21 @@ def resolve_path(source: str) -> Path:
     if not target.is_file():
         raise ImageError(f"image source {name}: not a regular file")
     return target
+
+
+class FileIdentity(NamedTuple):
+    path: str
+    dev: int
+    ino: int
+    size: int
+    mtime_ns: int
+
+
+def file_identity(path: Path) -> FileIdentity:
+    """What identifies a file's contents without reading them: it changes when the file is
+    rewritten (size, mtime) or replaced by a rename (device, inode). Raises OSError."""
+    st = path.stat()
+    return FileIdentity(str(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
 def _read_file(path: Path, source: str, max_bytes: int) -> bytes:
@@ -293,11 +310,10 @@ def load_image(source: str, colorspace: str = "srgb", *, max_bytes: int | None =
             digest = _cache.memo(_cache.uri_hashes, source, _digest(data), limit=32)
     else:
         path = resolve_path(source)
-        st = path.stat()
-        if st.st_size > mb:
+        fkey = file_identity(path)
+        if fkey.size > mb:
             raise ImageError(f"image source {describe_source(source)}: file exceeds the limit "
                              f"of {mb} bytes")
-        fkey = (str(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
         digest = _cache.memo(_cache.file_hashes, fkey)
         if digest is None:
             data = _read_file(path, source, mb)

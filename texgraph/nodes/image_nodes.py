@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..imageio import ImageError, load_image, resolve_path
+from ..imageio import ImageError, file_identity, load_image, resolve_path
 from ..kernels.sample import FILTERS, WRAPS, sample
 from ..spec import InputSpec as I
 from ..spec import NodeSpec, register
@@ -49,17 +49,16 @@ def _image(ctx, inputs, params):
 
 
 def _file_token(params):
-    """A file source's resolved path, size and mtime join the cache key, so overwriting the
-    file invalidates cached results (data: URIs are covered by the param itself)."""
+    """A file source's ``imageio.file_identity`` (the one load_image's cache uses) joins the
+    cache key, so overwriting or replacing the file invalidates cached results (data: URIs
+    are covered by the param itself)."""
     source = params["source"]
     if not source or source.startswith("data:"):
         return None
     try:
-        path = resolve_path(source)
-        st = path.stat()
+        return list(file_identity(resolve_path(source)))
     except (OSError, ValueError):
         return None  # evaluation reports the problem
-    return [str(path), st.st_size, st.st_mtime_ns]
 
 
 register(NodeSpec(

@@ -1,19 +1,25 @@
-"""Response encodings: channels as PNG (the CLI's encoding), float32 .npy, render PNGs."""
+"""Response encodings: channels as PNG (the CLI's encoding), float32 .npy, render PNGs, and
+the one JSON encoder of every answer (bodies and errors)."""
 
 from __future__ import annotations
 
 import base64
 import io
+import json
+from typing import Any
 
 import numpy as np
 from PIL import Image, PngImagePlugin
 
 from texgraph.cli import encode_channel
+from texgraph.imageio import encode_png
 
-try:
-    from texgraph.imageio import encode_png
-except ImportError:  # imageio re-exports the codec; use the codec directly until it lands
-    from texgraph.imagecodec import encode_png
+
+def dumps(obj: Any) -> bytes:
+    """Compact JSON, non-ASCII characters escaped (an answer may quote the client's own
+    strings, which may hold lone surrogates that UTF-8 cannot encode), NaN refused."""
+    return json.dumps(obj, ensure_ascii=True, allow_nan=False,
+                      separators=(",", ":")).encode("ascii")
 
 
 def channel_png(name: str, arr: np.ndarray) -> tuple[bytes, dict]:

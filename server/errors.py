@@ -9,17 +9,17 @@ with its traceback and answered with a generic 500 that reveals nothing.
 
 from __future__ import annotations
 
-import json
 import logging
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from texgraph.errors import EvaluationError, GraphError, Problem
+
+from .encode import dumps
 
 log = logging.getLogger("texgraph.server")
 
@@ -59,16 +59,10 @@ def pydantic_problems(errors: list[dict], prefix: str = "", skip: tuple = ("body
     return problems
 
 
-def scene_problems(exc: Exception) -> list[Problem]:
-    """Problems from the renderer's scene errors (SceneError.errors, pydantic, GraphError)."""
-    if isinstance(exc, GraphError):
-        return exc.problems
-    if isinstance(exc, ValidationError):
-        return pydantic_problems(exc.errors(), "scene")
-    errors = getattr(exc, "errors", None)
-    if isinstance(errors, list):
-        return [Problem(None, str(path), str(msg)) for path, msg in errors]
-    return [Problem(None, "scene", str(exc))]
+def scene_problems(exc: ValueError) -> list[Problem]:
+    """Problems from a scene error's ``errors`` list of (field path, message) (the
+    renderer's SceneError)."""
+    return [Problem(None, str(path), str(msg)) for path, msg in exc.errors]
 
 
 def evaluation_problem(e: EvaluationError) -> Problem:
@@ -78,13 +72,11 @@ def evaluation_problem(e: EvaluationError) -> Problem:
 
 
 class AsciiJSONResponse(JSONResponse):
-    """JSON with non-ASCII characters escaped: an error may quote the client's own strings,
-    which may hold lone surrogates (valid JSON escapes such as "\\ud800" that UTF-8 cannot
-    encode)."""
+    """JSON encoded by encode.dumps (non-ASCII escaped: an error may quote the client's
+    own strings, lone surrogates included)."""
 
     def render(self, content: Any) -> bytes:
-        return json.dumps(content, ensure_ascii=True, allow_nan=False,
-                          separators=(",", ":")).encode("ascii")
+        return dumps(content)
 
 
 def _json(status: int, body: dict, headers: dict[str, str] | None = None) -> JSONResponse:
@@ -100,8 +92,7 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(GraphError)
     async def _graph_error(request: Request, exc: GraphError):
-        return _json(422, {"error": "invalid graph",
-                           "problems": [p.to_dict() for p in exc.problems]})
+        return _json(422, exc.to_dict())
 
     @app.exception_handler(EvaluationError)
     async def _evaluation_error(request: Request, exc: EvaluationError):

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from texgraph.engine import channel_roots
+from texgraph.engine import channel_roots, cull
 from texgraph.errors import Problem
 from texgraph.graph import Graph, Link
 
@@ -38,47 +38,20 @@ def check_size(width: int, height: int, s: Settings) -> None:
 
 
 def check_raw_graph(data: Any, s: Settings) -> None:
-    """Cheap checks on the raw graph before validation: the node count, and the free-text
-    fields the graph validator leaves unchecked but the published schema types as strings
-    (``description``, a node's ``doc`` and ``label``)."""
-    if not isinstance(data, dict):
-        return
-    nodes = data.get("nodes")
+    """The node count of the raw graph, before validation (which would walk every node)."""
+    nodes = data.get("nodes") if isinstance(data, dict) else None
     if isinstance(nodes, dict) and len(nodes) > s.max_nodes:
         raise _limit("graph.nodes", f"{len(nodes)} nodes exceed the limit max_nodes = "
                                     f"{s.max_nodes}")
-    problems = []
-    if "description" in data and not isinstance(data["description"], str):
-        problems.append(Problem(None, "graph.description", "expected a string"))
-    for nid, node in (nodes.items() if isinstance(nodes, dict) else ()):
-        for key in ("doc", "label"):
-            if isinstance(node, dict) and key in node and not isinstance(node[key], str):
-                problems.append(Problem(str(nid), key, "expected a string"))
-    if problems:
-        raise ApiError(422, "invalid graph", problems)
-
-
-def _deps(graph: Graph) -> dict[str, list[str]]:
-    return {nid: [r.node for r in n.inputs.values() if isinstance(r, Link)]
-            for nid, n in graph.nodes.items()}
 
 
 def depths(graph: Graph) -> dict[str, int]:
     """Length of the longest chain of linked nodes ending at each node (a lone node: 1).
-    Iterative; the graph is acyclic (validated)."""
-    deps = _deps(graph)
+    One pass over the dependency order (the graph is acyclic: validated)."""
     depth: dict[str, int] = {}
-    for root in deps:
-        stack = [(root, False)]
-        while stack:
-            nid, expanded = stack.pop()
-            if nid in depth:
-                continue
-            if expanded:
-                depth[nid] = 1 + max((depth[d] for d in deps[nid]), default=0)
-                continue
-            stack.append((nid, True))
-            stack.extend((d, False) for d in deps[nid] if d not in depth)
+    for nid in cull(graph, graph.nodes):
+        depth[nid] = 1 + max((depth[r.node] for r in graph.nodes[nid].inputs.values()
+                              if isinstance(r, Link)), default=0)
     return depth
 
 
@@ -108,44 +81,31 @@ def _levels(graph: Graph, roots: Iterable[tuple[str, int]]) -> dict[str, set[int
     return levels
 
 
-def work_estimate(graph: Graph, samples: int, channels: Iterable[str] | None,
-                  render: bool = False) -> int:
-    """The work units of evaluating ``channels`` on ``samples`` points (see module doc)."""
-    wanted = list(graph.outputs) if channels is None else list(channels)
-    roots = []
-    for ch, ref in channel_roots(graph, wanted).items():
-        if isinstance(ref, Link):  # a render bumps with the height on the differential stack
-            roots.append((ref.node, 1 if render and ch == "height" else 0))
-    weight = 0.0
-    for nid, levels in _levels(graph, roots).items():
-        w = max(1.0, _octaves(graph.nodes[nid]))
-        weight += w * sum(3.0 ** level for level in levels)
-    return int(samples * weight)
-
-
 SOCKET_BYTES = {"float": 4, "color": 12, "vector": 24}
 
 
-def memory_estimate(graph: Graph, samples: int, channels: Iterable[str] | None,
-                    render: bool = False) -> int:
-    """Bytes of every needed node's outputs on its (differential) contexts: an upper bound
-    of one evaluation's peak (the engine drops results after their last consumer)."""
+def estimates(graph: Graph, samples: int, channels: Iterable[str] | None,
+              render: bool = False) -> tuple[int, int]:
+    """(work units, bytes) of evaluating ``channels`` on ``samples`` points (see module
+    doc). The bytes are every needed node's outputs on its (differential) contexts: an upper
+    bound of one evaluation's peak (the engine drops results after their last consumer)."""
     wanted = list(graph.outputs) if channels is None else list(channels)
+    # a render bumps with the height on the differential stack
     roots = [(ref.node, 1 if render and ch == "height" else 0)
              for ch, ref in channel_roots(graph, wanted).items() if isinstance(ref, Link)]
-    total = 0.0
+    weight = total = 0.0
     for nid, levels in _levels(graph, roots).items():
-        per_sample = sum(SOCKET_BYTES[o.socket] for o in graph.nodes[nid].spec.outputs)
-        total += per_sample * sum(3.0 ** level for level in levels)
-    return int(samples * total)
+        node = graph.nodes[nid]
+        copies = sum(3.0 ** level for level in levels)
+        weight += max(1.0, _octaves(node)) * copies
+        total += sum(SOCKET_BYTES[o.socket] for o in node.spec.outputs) * copies
+    return int(samples * weight), int(samples * total)
 
 
 def check_graph(graph: Graph, s: Settings, samples: int, channels: Iterable[str] | None,
                 render: bool = False) -> int:
-    """Depth, octaves and work limits; returns the work estimate."""
-    if len(graph.nodes) > s.max_nodes:
-        raise _limit("graph.nodes", f"{len(graph.nodes)} nodes exceed the limit max_nodes = "
-                                    f"{s.max_nodes}")
+    """Octaves, depth, work and memory limits; returns the work estimate. (The node count
+    was checked on the raw graph: check_raw_graph.)"""
     for nid, node in graph.nodes.items():
         octaves = _octaves(node)
         if octaves > s.max_octaves:
@@ -153,15 +113,14 @@ def check_graph(graph: Graph, s: Settings, samples: int, channels: Iterable[str]
                                            f"= {s.max_octaves}", node=nid)
     depth = depths(graph)
     if depth:
-        deepest = max(depth, key=depth.__getitem__)
+        deepest = max(graph.nodes, key=depth.__getitem__)  # ties: the first in the graph
         if depth[deepest] > s.max_depth:
             raise _limit("inputs", f"a chain of {depth[deepest]} linked nodes ends here; the "
                                    f"limit max_depth is {s.max_depth}", node=deepest)
-    work = work_estimate(graph, samples, channels, render)
+    work, memory = estimates(graph, samples, channels, render)
     if work > s.max_work:
         raise _limit("work", f"estimated work {work} (samples x node weights) exceeds the "
                              f"limit max_work = {s.max_work}; use a smaller size or graph")
-    memory = memory_estimate(graph, samples, channels, render)
     if memory > s.max_memory:
         raise _limit("memory", f"estimated memory {memory} bytes (samples x node output "
                                f"bytes) exceeds the limit max_memory = {s.max_memory}; use a "

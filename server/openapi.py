@@ -14,14 +14,6 @@ from pydantic_core import PydanticUndefined
 from .models import BakeRequest, RenderRequest
 
 
-def _scene_model():
-    try:
-        from texgraph.renderer.scene import Scene
-    except ImportError:  # renderer not installed: publish an open object
-        return None
-    return Scene
-
-
 def _resolve_components(node: Any) -> Any:
     """``{"x-component": name}`` placeholders (server.models) -> ``$ref`` to the component."""
     if isinstance(node, dict):
@@ -36,16 +28,12 @@ def _resolve_components(node: Any) -> Any:
 def _component_schemas() -> dict[str, Any]:
     """Schemas the handlers validate themselves (request bodies, graph, scene), in the
     ``#/components/schemas`` namespace."""
+    from texgraph.renderer.scene import Scene
     from texgraph.schema import graph_model
 
     out: dict[str, Any] = {}
     models = [("BakeRequest", BakeRequest), ("RenderRequest", RenderRequest),
-              ("TexGraph", graph_model())]
-    scene = _scene_model()
-    if scene is not None:
-        models.append(("Scene", scene))
-    else:
-        out["Scene"] = {"type": "object", "title": "Scene"}
+              ("TexGraph", graph_model()), ("Scene", Scene)]
     for name, model in models:
         schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
         if name == "Scene":
@@ -73,7 +61,6 @@ def openapi_builder(app: FastAPI):
         return app.openapi_schema
 
     return build
-
 
 
 def _accepts_number(annotation: Any, metadata: list) -> bool:

@@ -7,7 +7,6 @@ downstream), the work pool and the warm-up. Routers reach it with ``service(requ
 
 from __future__ import annotations
 
-import json
 import math
 from functools import cached_property
 from pathlib import Path
@@ -154,7 +153,3 @@ def _located(path: tuple, message: str) -> Problem:
     if len(path) >= 3 and path[:2] == ("graph", "nodes") and isinstance(path[2], str):
         return Problem(path[2], field_path(path[3:]) or None, message)
     return Problem(None, field_path(path), message)
-
-
-def dumps(obj: Any) -> bytes:
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()

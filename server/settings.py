@@ -21,10 +21,6 @@ ROOT = Path(__file__).resolve().parent.parent
 ENV_PREFIX = "TEXGRAPH_"
 
 
-def _cores() -> int:
-    return threads()
-
-
 class Settings(BaseModel):
     """Limits and knobs of one service instance (immutable once the app is built)."""
 
@@ -48,7 +44,7 @@ class Settings(BaseModel):
     max_memory: int = Field(3 << 30, ge=1, description="memory estimate per request, bytes: "
                             "samples x node output bytes (see docs/service.md)")
     timeout_s: float = Field(30.0, gt=0, description="time budget of one bake/render")
-    max_concurrent: int = Field(default_factory=_cores, ge=1,
+    max_concurrent: int = Field(default_factory=threads, ge=1,
                                 description="bakes/renders running at once (default: cores)")
     max_queue: int = Field(16, ge=0, description="bakes/renders waiting for a worker")
     warmup: bool = Field(True, description="compile the kernels in the background at start")

@@ -38,11 +38,10 @@ class WorkPool:
             self.pending -= 1
         self._slots.release()
 
-    def run(self, fn: Callable[..., Any], *args: Any, timeout_s: float | None = None
-            ) -> tuple[Any, float]:
-        """``fn(*args)`` on a worker; returns (result, seconds spent queued). Exceptions
-        from ``fn`` propagate unchanged (the app's handlers map them)."""
-        timeout = self.timeout_s if timeout_s is None else timeout_s
+    def run(self, fn: Callable[[], Any]) -> tuple[Any, float]:
+        """``fn()`` on a worker; returns (result, seconds spent queued). Exceptions from
+        ``fn`` propagate unchanged (the app's handlers map them)."""
+        timeout = self.timeout_s
         if not self._slots.acquire(blocking=False):
             raise ApiError(503, "server busy", Problem(None, None, (
                 f"{self.workers} jobs running and {self.max_queue} queued (limits "
@@ -54,7 +53,7 @@ class WorkPool:
 
         def job():
             started.append(time.perf_counter())
-            return fn(*args)
+            return fn()
 
         try:
             fut = self._executor().submit(job)

@@ -9,23 +9,25 @@ export class ApiError extends Error {
   }
 }
 
-export async function getJSON(path) {
-  const r = await fetch(path);
+/** The JSON body of `fetch(path, init)`; a refusal throws ApiError. */
+async function fetchJSON(path, init) {
+  const r = await fetch(path, init);
   const body = await r.json().catch(() => null);
   if (!r.ok) throw new ApiError(r.status, body);
   return body;
 }
 
-export async function postJSON(path, payload, signal) {
-  const r = await fetch(path, {
+export function getJSON(path) {
+  return fetchJSON(path);
+}
+
+export function postJSON(path, payload, signal) {
+  return fetchJSON(path, {
     method: "POST",
     headers: { "content-type": "application/json" },
     body: JSON.stringify(payload),
     signal,
   });
-  const body = await r.json().catch(() => null);
-  if (!r.ok) throw new ApiError(r.status, body);
-  return body;
 }
 
 /**

@@ -16,7 +16,7 @@ const state = {
   name: "graph",
   time: 0,
   playing: false,
-  problems: { render: [], bake: [], json: [] },
+  problems: { render: [], bake: [] },
 };
 const renderReq = new Latest();
 const bakeReq = new Latest();
@@ -75,7 +75,6 @@ function setGraph(graph, name, { keepText = false } = {}) {
   $("#node-count").textContent = `(${count})`;
   $("#animated").hidden = !isAnimated(graph);
   if (!keepText) writeJSON();
-  state.problems.json = [];
   refreshNow();
 }
 
@@ -227,7 +226,7 @@ function problemsOf(err) {
 
 function showAllProblems() {
   const seen = new Set();
-  const all = [...state.problems.json, ...state.problems.render, ...state.problems.bake]
+  const all = [...state.problems.render, ...state.problems.bake]
     .filter((p) => {
       const key = p.text || p.message;
       if (seen.has(key)) return false;

@@ -1,4 +1,4 @@
-// The preview scene built from the scene controls (see texgraph/render/scene.py).
+// The preview scene built from the scene controls (see texgraph/renderer/scene.py).
 
 export const sceneState = {
   model: "blinn-phong",

@@ -1,10 +1,18 @@
-"""Pieces the bake and render routers share: OpenAPI fragments, graph preparation."""
+"""Pieces the bake and render routers share: OpenAPI fragments, graph preparation, the
+timed job on the work pool and the answer's stats headers and JSON body."""
 
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from typing import Any
 
+from fastapi.responses import Response
+
+from texgraph.engine import EvalStats
+
+from ..encode import dumps
 from ..images import check_source, graph_sources
 from ..limits import check_size
 from ..models import ErrorResponse
@@ -50,3 +58,42 @@ def round_stats(value: Any) -> Any:
         return round(value, 6) if math.isfinite(value) else None
     return value
 
+
+def run_job(svc: Service, compute: Callable[[], tuple[Any, Any]],
+            encode: Callable[[Any], Any], seconds_key: str, work: int) -> tuple[Any, dict]:
+    """``compute() -> (result, stats)`` then ``encode(result)``, on the work pool. Returns
+    the payload and the JSON-safe stats: the engine's (an EvalStats or a dict), then the
+    compute time (``seconds_key``), ``encode_seconds``, ``work_estimate`` and
+    ``queue_seconds``."""
+
+    def job():
+        t0 = time.perf_counter()
+        result, stats = compute()
+        t1 = time.perf_counter()
+        payload = encode(result)
+        info = stats.to_dict() if isinstance(stats, EvalStats) else dict(stats)
+        info.update({seconds_key: t1 - t0, "encode_seconds": time.perf_counter() - t1,
+                     "work_estimate": work})
+        return payload, info
+
+    (payload, info), queued = svc.pool.run(job)
+    info["queue_seconds"] = queued
+    return payload, round_stats(info)
+
+
+_STAT_HEADERS = (("X-Texgraph-Nodes-Evaluated", "nodes_evaluated"),
+                 ("X-Texgraph-Nodes-Cached", "nodes_cached"),
+                 ("X-Texgraph-Points-Shaded", "points_shaded"))
+
+
+def stats_headers(info: dict) -> dict[str, str]:
+    """The X-Texgraph-* headers of the stats the answer has (points_shaded: renders)."""
+    return {header: str(info[key]) for header, key in _STAT_HEADERS if key in info}
+
+
+def json_answer(req: Any, key: str, value: Any, info: dict, headers: dict[str, str]
+                ) -> Response:
+    """``{width, height, time, <key>: value, stats}`` as compact ASCII JSON."""
+    return Response(dumps({"width": req.width, "height": req.height, "time": req.time,
+                           key: value, "stats": info}),
+                    media_type="application/json", headers=headers)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 
@@ -14,8 +12,8 @@ from ..encode import channel_json, channel_png, entry_headers, npy_bytes
 from ..errors import ApiError
 from ..limits import check_graph
 from ..models import BakeRequest, BakeResponse
-from ..service import dumps, parse_body, read_body, service
-from ._common import BINARY, ERRORS, body_schema, prepare_graph, round_stats
+from ..service import parse_body, read_body, service
+from ._common import BINARY, ERRORS, body_schema, json_answer, prepare_graph, run_job, stats_headers
 
 router = APIRouter(prefix="/api", tags=["evaluate"])
 
@@ -42,33 +40,23 @@ def bake(request: Request, body: bytes = Depends(read_body)) -> Response:
             f"({', '.join(names) or 'none'})")))
     work = check_graph(graph, svc.settings, req.width * req.height, names)
 
-    def job():
-        t0 = time.perf_counter()
-        images, stats = api.bake(graph, req.width, req.height, req.time, names,
-                                      engine=svc.engine, return_stats=True)
-        t1 = time.perf_counter()
-        if req.format == "json":
-            payload = {ch: channel_json(ch, arr) for ch, arr in images.items()}
-        elif req.format == "png":
-            payload = channel_png(names[0], images[names[0]])
-        else:
-            payload = npy_bytes(images[names[0]])
-        info = stats.to_dict()
-        info.update(eval_seconds=t1 - t0, encode_seconds=time.perf_counter() - t1,
-                    work_estimate=work)
-        return payload, info
+    def compute():
+        return api.bake(graph, req.width, req.height, req.time, names, engine=svc.engine,
+                        return_stats=True)
 
-    (payload, info), queued = svc.pool.run(job)
-    info["queue_seconds"] = queued
-    info = round_stats(info)
-    headers = {"X-Texgraph-Nodes-Evaluated": str(info["nodes_evaluated"]),
-               "X-Texgraph-Nodes-Cached": str(info["nodes_cached"])}
+    def encode(images):
+        if req.format == "json":
+            return {ch: channel_json(ch, arr) for ch, arr in images.items()}
+        if req.format == "png":
+            return channel_png(names[0], images[names[0]])
+        return npy_bytes(images[names[0]])
+
+    payload, info = run_job(svc, compute, encode, "eval_seconds", work)
+    headers = stats_headers(info)
     if req.format == "png":
         data, entry = payload
         return Response(data, media_type="image/png", headers={**headers,
                                                                **entry_headers(entry)})
     if req.format == "npy":
         return Response(payload, media_type="application/x-npy", headers=headers)
-    return Response(dumps({"width": req.width, "height": req.height, "time": req.time,
-                           "channels": payload, "stats": info}),
-                    media_type="application/json", headers=headers)
+    return json_answer(req, "channels", payload, info, headers)

@@ -3,32 +3,29 @@
 from __future__ import annotations
 
 import base64
-import time
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
-from pydantic import ValidationError
 
 from texgraph import api
-from texgraph.errors import GraphError
 
 from ..encode import rgba8_png
 from ..errors import ApiError, scene_problems
 from ..images import check_source, scene_sources
 from ..limits import check_graph
 from ..models import RenderRequest, RenderResponse
-from ..service import dumps, parse_body, read_body, service
-from ._common import BINARY, ERRORS, body_schema, prepare_graph, round_stats
+from ..service import parse_body, read_body, service
+from ._common import BINARY, ERRORS, body_schema, json_answer, prepare_graph, run_job, stats_headers
 
 router = APIRouter(prefix="/api", tags=["evaluate"])
 
 
 def load_request_scene(data, textures):
-    from texgraph.renderer import load_scene
+    from texgraph.renderer import SceneError, load_scene
 
     try:
         return load_scene(data, base_dir=str(textures) if textures else None)
-    except (ValidationError, GraphError, ValueError) as e:  # SceneError is a ValueError
+    except SceneError as e:  # load_scene's only refusal (pydantic errors are converted)
         raise ApiError(422, "invalid scene", scene_problems(e)) from None
 
 
@@ -50,26 +47,12 @@ def render(request: Request, body: bytes = Depends(read_body)) -> Response:
         check_source(value, None, field, svc.settings)
     work = check_graph(graph, svc.settings, req.width * req.height, None, render=True)
 
-    def job():
-        t0 = time.perf_counter()
-        image, stats = api.render(graph, scene, req.width, req.height, req.time,
-                                       output="srgb8", engine=svc.engine, return_stats=True)
-        t1 = time.perf_counter()
-        png = rgba8_png(image)
-        info = dict(stats)
-        info.update(render_seconds=t1 - t0, encode_seconds=time.perf_counter() - t1,
-                    work_estimate=work)
-        return png, info
+    def compute():
+        return api.render(graph, scene, req.width, req.height, req.time, output="srgb8",
+                          engine=svc.engine, return_stats=True)
 
-    (png, info), queued = svc.pool.run(job)
-    info["queue_seconds"] = queued
-    info = round_stats(info)
-    headers = {k: str(info[key]) for k, key in (
-        ("X-Texgraph-Nodes-Evaluated", "nodes_evaluated"),
-        ("X-Texgraph-Nodes-Cached", "nodes_cached"),
-        ("X-Texgraph-Points-Shaded", "points_shaded")) if key in info}
+    png, info = run_job(svc, compute, rgba8_png, "render_seconds", work)
+    headers = stats_headers(info)
     if req.format == "png":
         return Response(png, media_type="image/png", headers=headers)
-    return Response(dumps({"width": req.width, "height": req.height, "time": req.time,
-                           "image": base64.b64encode(png).decode("ascii"), "stats": info}),
-                    media_type="application/json", headers=headers)
+    return json_answer(req, "image", base64.b64encode(png).decode("ascii"), info, headers)

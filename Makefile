@@ -24,13 +24,11 @@ chromium:
 run: $(STAMP)
 	$(VENV)/bin/texgraph serve --host 127.0.0.1 --port 8000
 
-test: $(STAMP) chromium
-	$(VENV)/bin/ruff check .
+test: $(STAMP) lint chromium
 	$(PY) -m pytest -n 2 --dist loadgroup $(PYTEST_ARGS)
 
+# accuracy.py also runs (and prints) bench/noise.py, bench/sampling.py and bench/startup.py.
 bench: $(STAMP)
-	$(PY) bench/noise.py
-	$(PY) bench/sampling.py
 	$(PY) bench/render.py
 	$(PY) bench/service.py
 	$(PY) bench/load.py

@@ -22,7 +22,8 @@ bench/startup.py. Writes docs/accuracy.md and docs/accuracy.png.
 from __future__ import annotations
 
 import argparse
-import contextlib
+import copy
+import functools
 import json
 import os
 import subprocess
@@ -35,11 +36,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
+from _bench import threads  # noqa: E402
+from noise import np_fractal3  # noqa: E402  (bench/noise.py, not texgraph.noise)
+
 import texgraph  # noqa: E402
 from texgraph import noise  # noqa: E402
 from texgraph.context import EvalContext  # noqa: E402
 from texgraph.engine import Engine  # noqa: E402
-from texgraph.kernels.noise import OCTAVE_SHIFT  # noqa: E402
+from texgraph.kernels.parallel import threads as n_threads  # noqa: E402
 from texgraph.renderer import load_scene, render_scene  # noqa: E402
 
 PLANE = {"geometry": "plane", "camera": {"position": [0.0, -1.7, 0.5],
@@ -53,6 +57,7 @@ SUN = (1.0, -1.0, -1.0)
 LIT = {"lights": [{"type": "ambient", "intensity": 0.05},
                   {"type": "directional", "direction": list(SUN)}], "background": 0.0}
 MARBLE = ROOT / "examples" / "marble.json"
+MARBLE_GRAPH = json.loads(MARBLE.read_text())
 PROPOSED_K = 0.25  # footprint x 0.25 == the octave cut two octaves later still (lacunarity 2)
 
 
@@ -183,8 +188,7 @@ def blinn64(nrm, v, kd, ks, shin, light=SUN, ambient=0.05):
 
 def marble_diffuse(p, turb=None):
     """examples/marble.json in float64: marble -> remap (gamma 3) -> smooth colour ramp."""
-    g = json.loads(MARBLE.read_text())
-    mp, rp, cp = (g["nodes"][k]["params"] for k in ("veins", "sharp", "tint"))
+    mp, rp, cp = (MARBLE_GRAPH["nodes"][k]["params"] for k in ("veins", "sharp", "tint"))
     q = p * mp["scale"]
     if turb is None:
         turb = fractal64(q, "turbulence", mp["octaves"])
@@ -205,31 +209,13 @@ def marble64(p, uv, nrm, v):
 
 # --- measuring ---------------------------------------------------------------------------
 
-def timed(fn, runs):
-    """(median ms, last result) after one warm-up call. A result (image, stats dict) also
-    yields the median of its evaluate stage: (ms, eval ms, image)."""
-    out = fn()
-    ts, ev = [], []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-        if isinstance(out, tuple):
-            ev.append(out[1]["times"]["evaluate"])
-    if isinstance(out, tuple):
-        return 1e3 * float(np.median(ts)), 1e3 * float(np.median(ev)), out[0]
-    return 1e3 * float(np.median(ts)), out
-
-
-def _renders(t, params, scene, w, h):
-    """{auto, off}: functions rendering node type t with that antialias (image, stats)."""
-    graphs = {aa: node_graph(t, aa, params) for aa in ("auto", "off")}
-    return {aa: (lambda g=g: render(g, scene, w, h, stats=True)) for aa, g in graphs.items()}
-
-
-def timed_pair(fns, runs):
-    """``timed`` for several variants run alternately (one warm-up each), so a slow spell of
-    the shared machine hits all of them alike: {name: (ms, eval ms, image)}."""
+def timed(fns, runs):
+    """Median ms over ``runs`` calls of each function after one warm-up call each, the
+    variants of a dict {name: fn} run alternately so that a slow spell of the shared machine
+    hits all of them alike. Per function: (ms, last result), or (ms, eval ms, image) when it
+    returns (image, render stats). A single function gives its own tuple, a dict a dict."""
+    single = callable(fns)
+    fns = {None: fns} if single else fns
     out = {k: fn() for k, fn in fns.items()}
     ts = {k: [] for k in fns}
     ev = {k: [] for k in fns}
@@ -238,9 +224,11 @@ def timed_pair(fns, runs):
             t0 = time.perf_counter()
             out[k] = fn()
             ts[k].append(time.perf_counter() - t0)
-            ev[k].append(out[k][1]["times"]["evaluate"])
-    return {k: (1e3 * float(np.median(ts[k])), 1e3 * float(np.median(ev[k])), out[k][0])
-            for k in fns}
+            if isinstance(out[k], tuple):
+                ev[k].append(out[k][1]["times"]["evaluate"])
+    res = {k: (1e3 * float(np.median(ts[k])), 1e3 * float(np.median(ev[k])), out[k][0])
+           if ev[k] else (1e3 * float(np.median(ts[k])), out[k]) for k in fns}
+    return res[None] if single else res
 
 
 def errors(img, ref, interior=True):
@@ -285,21 +273,35 @@ def render(g, scene, w, h, ss=1, k=None, stats=False, **over):
 
 
 class Table:
-    def __init__(self, key, title, cols=("time ms", "RMSE", "max abs", "PSNR dB")):
-        self.key, self.title, self.cols, self.rows, self.notes = key, title, cols, [], []
+    """One knob's rows (label, *values, plot). ``fmts``: a format string per column (columns
+    past them: "{}"); cells of column ``bold`` below 1 are bold (auto beats off); ``plot``:
+    whether the table is a panel of accuracy.png (each row's own flag aside)."""
+
+    def __init__(self, key, title, cols=("time ms", "RMSE", "max abs", "PSNR dB"),
+                 fmts=("{:.2f}", "{:.5f}", "{:.5f}", "{:.1f}"), label="setting", bold=None,
+                 plot=True):
+        self.key, self.title, self.cols, self.fmts = key, title, cols, fmts
+        self.label, self.bold, self.plot = label, bold, plot
+        self.rows, self.notes = [], []
+
+    def row(self, label, *vals, plot=True):
+        self.rows.append((label, *vals, plot))
 
     def add(self, label, ms, err, *extra, plot=True):
-        self.rows.append((label, ms, *err, *extra, plot))
+        self.row(label, ms, *err, *extra, plot=plot)
         print(f"  {label:44s} {ms:9.2f} ms  RMSE {err[0]:.5f}  max {err[1]:.4f}  "
               f"PSNR {err[2]:.1f}" + "".join(f"  {e}" for e in extra), flush=True)
 
+    def _cell(self, i, v):
+        cell = (self.fmts[i] if i < len(self.fmts) else "{}").format(v)
+        return f"**{cell}**" if self.cols[i] == self.bold and v < 1 else cell
+
     def markdown(self):
-        head = f"| setting | {' | '.join(self.cols)} |"
+        head = f"| {self.label} | {' | '.join(self.cols)} |"
         lines = [f"### {self.title}", "", head, "|---" * (len(self.cols) + 1) + "|"]
         for label, *vals, _ in self.rows:
-            cells = [f"{v:.2f}" if i == 0 else f"{v:.5f}" if i in (1, 2) else
-                     f"{v:.1f}" if i == 3 else str(v) for i, v in enumerate(vals)]
-            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+            lines.append(f"| {label} | " + " | ".join(self._cell(i, v) for i, v in
+                                                     enumerate(vals)) + " |")
         return "\n".join(lines + [""] + self.notes)
 
 
@@ -338,28 +340,39 @@ PROOF = {"fbm": {"scale": 8.0, "octaves": 8.0}, "turbulence": {"scale": 8.0, "oc
          "bricks": {"scale": 20.0}}
 
 
+def auto_vs_off(cases, nodes, runs):
+    """Each node type of ``nodes`` {type: params} rendered unlit with antialias auto and off
+    on each (name, scene, (w, h)) of ``cases``, the two timed alternately: yields
+    (type, params, name, scene, (w, h), {"auto" | "off": (ms, eval ms, image)})."""
+    for name, scene, (w, h) in cases:
+        sc = dict(scene, **UNLIT)
+        for t, params in nodes.items():
+            fns = {aa: functools.partial(render, node_graph(t, aa, params), sc, w, h,
+                                         stats=True) for aa in ("auto", "off")}
+            yield t, params, name, scene, (w, h), timed(fns, runs)
+
+
 def knob_proof(a):
-    cols = ("auto eval ms", "off eval ms", "auto RMSE", "off RMSE", "auto/off",
-            "proposed RMSE")
     tab = Table("proof", "Band-limited (auto) against point-sampled (off) evaluation, per node "
                 f"(interior pixels; plane {a.plane[0]}x{a.plane[1]}, sphere {a.far[0]}x"
-                f"{a.far[1]})", cols)
-    for name, scene, (w, h) in (("plane", PLANE, a.plane), ("sphere", FAR, a.far)):
-        sc = dict(scene, **UNLIT)
-        for t, params in PROOF.items():
-            ref = reference(scene, w, h, a.ref_ss, emission64(t, params))
-            res = timed_pair(_renders(t, params, sc, w, h), max(a.runs, 9))
-            e_auto, e_off = (errors(res[k][2], ref)[0] for k in ("auto", "off"))
-            prop = "—"
-            if t in ("fbm", "turbulence", "ridged"):
-                img = render(node_graph(t, "auto", params), sc, w, h, k=PROPOSED_K)
-                prop = f"{errors(img, ref)[0]:.5f}"
-            tab.rows.append((f"{t}, {name}", res["auto"][1], res["off"][1], e_auto, e_off,
-                             e_auto / e_off, prop, False))
-            print(f"  {t:10s} {name:6s} eval auto {res['auto'][1]:7.2f} ms off "
-                  f"{res['off'][1]:7.2f} ms  RMSE auto {e_auto:.5f} off {e_off:.5f} "
-                  f"({e_auto / e_off:.2f}) proposed {prop}", flush=True)
-    tab.markdown = lambda: _proof_md(tab)
+                f"{a.far[1]})", ("auto eval ms", "off eval ms", "auto RMSE", "off RMSE",
+                                 "auto/off", "proposed RMSE"),
+                ("{:.2f}", "{:.2f}", "{:.5f}", "{:.5f}", "{:.2f}", "{}"), "node, scene",
+                bold="auto/off", plot=False)
+    cases = (("plane", PLANE, a.plane), ("sphere", FAR, a.far))
+    for t, params, name, scene, (w, h), res in auto_vs_off(cases, PROOF, max(a.runs, 9)):
+        ref = reference(scene, w, h, a.ref_ss, emission64(t, params))
+        e_auto, e_off = (errors(res[k][2], ref)[0] for k in ("auto", "off"))
+        prop = "—"
+        if t in ("fbm", "turbulence", "ridged"):
+            img = render(node_graph(t, "auto", params), dict(scene, **UNLIT), w, h,
+                         k=PROPOSED_K)
+            prop = f"{errors(img, ref)[0]:.5f}"
+        tab.row(f"{t}, {name}", res["auto"][1], res["off"][1], e_auto, e_off,
+                e_auto / e_off, prop)
+        print(f"  {t:10s} {name:6s} eval auto {res['auto'][1]:7.2f} ms off "
+              f"{res['off'][1]:7.2f} ms  RMSE auto {e_auto:.5f} off {e_off:.5f} "
+              f"({e_auto / e_off:.2f}) proposed {prop}", flush=True)
     return tab
 
 
@@ -370,38 +383,20 @@ FAR14 = {"geometry": "sphere", "camera": {"position": [0.0, 0.0, 14.0], "fov": 3
 
 def knob_speed(a):
     """Where octave limiting pays: 512-wide previews, 10 octaves, evaluate stage only."""
-    cols = ("auto eval ms", "off eval ms", "auto/off", "visible points")
     tab = Table("speed", "Band-limited (auto) against full-octave point sampling (off) at "
                 "preview size: evaluate stage, 10 octaves, scale 8; receding plane 512x384, "
-                "small distant sphere (camera at z = 14) 512x512", cols)
-    for name, scene, (w, h) in (("plane", PLANE, (512, 384)), ("sphere", FAR14, (512, 512))):
-        sc = dict(scene, **UNLIT)
-        for t, params in SPEED.items():
-            res = timed_pair(_renders(t, params, sc, w, h), max(a.runs, 15))
-            pts = int((res["auto"][2][..., 3] > 0).sum())
-            ta, to = res["auto"][1], res["off"][1]
-            tab.rows.append((f"{t}, {name}", ta, to, ta / to, pts, False))
-            print(f"  {t:10s} {name:6s} eval auto {ta:7.2f} ms off {to:7.2f} ms "
-                  f"({ta / to:.2f}) {pts} points", flush=True)
-
-    def md():
-        lines = [f"### {tab.title}", "", "| node, scene | " + " | ".join(cols) + " |",
-                 "|---" * (len(cols) + 1) + "|"]
-        for label, ta, to, r, pts, _ in tab.rows:
-            b = "**" if r < 1 else ""
-            lines.append(f"| {label} | {ta:.2f} | {to:.2f} | {b}{r:.2f}{b} | {pts} |")
-        return "\n".join(lines + [""] + tab.notes)
-    tab.markdown = md
+                "small distant sphere (camera at z = 14) 512x512",
+                ("auto eval ms", "off eval ms", "auto/off", "visible points"),
+                ("{:.2f}", "{:.2f}", "{:.2f}", "{}"), "node, scene", bold="auto/off",
+                plot=False)
+    cases = (("plane", PLANE, (512, 384)), ("sphere", FAR14, (512, 512)))
+    for t, _, name, _, _, res in auto_vs_off(cases, SPEED, max(a.runs, 15)):
+        pts = int((res["auto"][2][..., 3] > 0).sum())
+        ta, to = res["auto"][1], res["off"][1]
+        tab.row(f"{t}, {name}", ta, to, ta / to, pts)
+        print(f"  {t:10s} {name:6s} eval auto {ta:7.2f} ms off {to:7.2f} ms "
+              f"({ta / to:.2f}) {pts} points", flush=True)
     return tab
-
-
-def _proof_md(tab):
-    lines = [f"### {tab.title}", "", "| node, scene | " + " | ".join(tab.cols) + " |",
-             "|---" * (len(tab.cols) + 1) + "|"]
-    for label, ta, to, ea, eo, r, prop, _ in tab.rows:
-        lines.append(f"| {label} | {ta:.2f} | {to:.2f} | {ea:.5f} | {eo:.5f} | "
-                     f"{'**' if r < 1 else ''}{r:.2f}{'**' if r < 1 else ''} | {prop} |")
-    return "\n".join(lines + [""] + tab.notes)
 
 
 def knob_precision(a):
@@ -557,50 +552,25 @@ def knob_resolution(a):
 
 # --- peers: the marble graph in pure NumPy vs the JIT ------------------------------------
 
-def _np_turbulence(q, octaves):
-    from noise import np_perlin3  # bench/noise.py's vectorised float64 Perlin
-
-    acc = np.zeros(len(q))
-    f, amp = 1.0, 1.0
-    for o in range(int(np.ceil(octaves))):
-        acc += amp * min(1.0, octaves - o) * np.abs(np_perlin3(
-            *(q[:, k] * f + o * OCTAVE_SHIFT[k] for k in range(3))))
-        f, amp = f * 2.0, amp * 0.5
-    return acc
-
-
 def numpy_marble(p, chunk=1 << 17):
     """examples/marble.json's diffuse channel in plain NumPy float64 (no numba)."""
-    octaves = json.loads(MARBLE.read_text())["nodes"]["veins"]["params"]["octaves"]
-    scale = json.loads(MARBLE.read_text())["nodes"]["veins"]["params"]["scale"]
-    return np.concatenate([marble_diffuse(p[i:i + chunk], _np_turbulence(
-        p[i:i + chunk] * scale, octaves)) for i in range(0, len(p), chunk)])
-
-
-@contextlib.contextmanager
-def threads(n):
-    old = os.environ.get("TEXGRAPH_THREADS")
-    os.environ["TEXGRAPH_THREADS"] = str(n)
-    try:
-        yield
-    finally:
-        os.environ.pop("TEXGRAPH_THREADS") if old is None else os.environ.update(
-            TEXGRAPH_THREADS=old)
+    mp = MARBLE_GRAPH["nodes"]["veins"]["params"]
+    return np.concatenate([marble_diffuse(p[i:i + chunk], np_fractal3(
+        p[i:i + chunk] * mp["scale"], mp["octaves"], turbulence=True))
+        for i in range(0, len(p), chunk)])
 
 
 def peer_marble(a):
-    from texgraph.kernels.parallel import threads as n_threads
-
     w = 2 * a.size
     tab = Table("peer_marble", f"examples/marble.json diffuse on the {w}x{w} sphere's visible "
-                "points (point sampled): JIT engine vs pure NumPy", ("time ms", "Msamples/s",
-                                                                     "max abs vs float64",
-                                                                     "speed-up"))
+                "points (point sampled): JIT engine vs pure NumPy",
+                ("time ms", "Msamples/s", "max abs vs float64", "speed-up vs NumPy"),
+                ("{:.1f}", "{:.2f}", "{:.1e}", "{:.1f}x"), "implementation", plot=False)
     pts = []
     render_scene(load_scene(dict(NEAR, **UNLIT)), w, w,
                  lambda ctx, ch: (pts.append(ctx) or {}, {}))
     ctx = pts[0]
-    data = json.loads(MARBLE.read_text())
+    data = copy.deepcopy(MARBLE_GRAPH)
     data["nodes"]["veins"]["params"]["antialias"] = "off"
     g = texgraph.load(data)
     ref = marble_diffuse(ctx.p)
@@ -618,15 +588,9 @@ def peer_marble(a):
     ms, out = timed(lambda: numpy_marble(ctx.p), a.runs)
     rows.append(("pure NumPy float64 (bench/noise.py np_perlin3)", ms, out))
     for label, ms, out in rows:
-        tab.rows.append((label, ms, ctx.n / ms / 1e3, float(np.abs(out - ref).max()),
-                         rows[-1][1] / ms, False))
+        tab.row(label, ms, ctx.n / ms / 1e3, float(np.abs(out - ref).max()), rows[-1][1] / ms)
         print(f"  {label:44s} {ms:9.2f} ms  {ctx.n / ms / 1e3:7.2f} Ms/s  "
               f"max {np.abs(out - ref).max():.1e}", flush=True)
-    tab.markdown = lambda: "\n".join(
-        [f"### {tab.title}", "", "| implementation | time ms | Msamples/s | max abs vs float64 "
-         "| speed-up vs NumPy |", "|---|---|---|---|---|"]
-        + [f"| {r[0]} | {r[1]:.1f} | {r[2]:.2f} | {r[3]:.1e} | {r[4]:.1f}x |"
-           for r in tab.rows])
     return tab
 
 
@@ -656,7 +620,7 @@ def plot(tables, path):
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
 
-    tabs = [t for t in tables if t.key not in ("proof", "speed", "peer_marble")]
+    tabs = [t for t in tables if t.plot]
     cols = 4
     rows = -(-len(tabs) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 4.2 * rows))
@@ -703,10 +667,6 @@ def perlin_spectrum(n=1 << 16, lines=64, span=4096.0):
     freq = np.fft.rfftfreq(n, span / n)
     c = np.cumsum(power) / np.sum(power)
     return float(freq[np.searchsorted(c, 0.5)]), float(freq[np.searchsorted(c, 0.9)])
-
-
-def _get(tables, key):
-    return next(t for t in tables if t.key == key)
 
 
 def _row(tab, part):
@@ -829,7 +789,7 @@ def write_doc(tables, extra, a, path, load, seconds):
     md += ["## Peers", "", "The same material (examples/marble.json's diffuse channel, point "
            "sampled) evaluated by the engine's numba kernels and by a pure-NumPy float64 "
            "implementation of its graph (bench/accuracy.py `numpy_marble`, on bench/noise.py's "
-           "vectorised Perlin):", "", tab["peer_marble"].markdown(), "",
+           "vectorised Perlin):", "", tab["peer_marble"].markdown(),
            "Only the turbulence runs in numba here; the transform, sine, remap and colour "
            "ramp are NumPy in both rows, so the ratio is far below the noise kernel's own "
            "(bench/noise.py, below): in the engine row the NumPy glue of the marble, remap "
@@ -865,8 +825,6 @@ def main():
     a.runs = max(5, a.runs)
     a.plane, a.far = (a.size, a.size * 3 // 4), (a.size, a.size)
     a.tex_screen = (a.size, a.size * 5 // 8)
-    from texgraph.kernels.parallel import threads as n_threads
-
     t_start = time.perf_counter()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"{n_threads()} threads, load average {load:.2f}; reference {a.ref_ss}x{a.ref_ss} "
@@ -877,17 +835,19 @@ def main():
         print(f"\n{fn.__name__}", flush=True)
         out = fn(a)
         tables += out if isinstance(out, list) else [out]
-    extra = {}
+    extra = {}  # printed as well: `make bench` runs these scripts only here
     if not a.no_peers:
-        print("\nbench/noise.py, bench/sampling.py", flush=True)
-        extra["noise"] = run_script(["bench/noise.py", "--runs", str(a.runs), "--size", "512",
-                                     "--no-startup"])
-        extra["sampling"] = run_script(["bench/sampling.py"])
+        for key, args in (("noise", ["--runs", str(a.runs), "--size", "512", "--no-startup"]),
+                          ("sampling", [])):
+            print(f"\nbench/{key}.py", flush=True)
+            extra[key] = run_script([f"bench/{key}.py", *args])
+            print(extra[key], flush=True)
     if not a.no_startup:
         print("\nbench/startup.py", flush=True)
         import startup
 
         extra["startup"] = startup.markdown(startup.measure(3, a.runs))
+        print(extra["startup"], flush=True)
     out = Path(a.out)
     plot(tables, out / "accuracy.png")
     load_end = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")

@@ -50,39 +50,24 @@ import psutil
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from _bench import WINDOWS, edit_target, windows_rate  # noqa: E402
+
 from server.process import ServerProcess  # noqa: E402
 
 RSS_EARLY, RSS_LATE = 500, 5000
 RSS_BOUND_MB = 100
 MAX_REQUESTS_PER_CLIENT = 50_000  # the loops are bounded in count as well as in time
-WINDOWS = 5
 
 
 # -- the request mix ----------------------------------------------------------------------
-def edit_target(graph: dict) -> tuple[str, str, float, float] | None:
-    """(node, float param, base, step): a bounded float param whose value can move by
-    ``step`` per request for the whole run without leaving its range."""
-    from texgraph.spec import REGISTRY
-
-    for nid, node in graph["nodes"].items():
-        spec = REGISTRY[node["type"]]
-        for p in spec.params:
-            if p.kind != "float" or p.min is None or p.max is None or p.name == "octaves":
-                continue
-            base = float(node.get("params", {}).get(p.name, p.default))
-            step = 1e-7 * max(abs(base), 1.0)
-            if base + step * 2_000_000 <= p.max:
-                return nid, p.name, base, step
-    return None
-
-
 class Mix:
     """Deterministic request sequence; edits draw from a shared counter (never repeated)."""
 
     def __init__(self, seed: int = 1):
         self.graphs = {p.stem: json.loads(p.read_text())
                        for p in sorted((ROOT / "examples").glob("*.json"))}
-        self.targets = {k: edit_target(g) for k, g in self.graphs.items()}
+        self.targets = {k: edit_target(g, 1e-7, 2_000_000, skip=("octaves",))
+                        for k, g in self.graphs.items()}
         self.rng = random.Random(seed)
         self.lock = threading.Lock()
         self.counter = 0
@@ -217,14 +202,6 @@ def pct(values: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(round(q / 100 * (len(s) - 1))))] if s else float("nan")
 
 
-def windows_rate(records, t0: float, seconds: float) -> float:
-    edges = [t0 + seconds * i / WINDOWS for i in range(WINDOWS + 1)]
-    rates = []
-    for a, b in zip(edges, edges[1:], strict=False):
-        rates.append(sum(1 for t, _, _ in records if a <= t < b) / (b - a))
-    return statistics.median(rates)
-
-
 def in_process_peer(mix: Mix, cache_bytes: int, runs: int = 7) -> dict[str, float]:
     """Median seconds of each kind in-process (one thread, a cache of the same size)."""
     from server.encode import channel_json, rgba8_png
@@ -328,7 +305,7 @@ def main(argv=None) -> int:
         ratio = f"{pct(sel, 50) / direct:6.2f}" if direct else f"{'-':>6}"
         print(f"{kind:<8} {len(sel):>8} {pct(sel, 50) * 1e3:8.1f} {pct(sel, 95) * 1e3:8.1f} "
               f"{pct(sel, 99) * 1e3:8.1f} {d} {ratio}")
-    rate = windows_rate(records, load.t0, seconds)
+    rate = windows_rate([t for t, _, _ in records], load.t0, seconds)
     print(f"throughput: {rate:.1f} req/s (median of {WINDOWS} windows), "
           f"{len(records) / seconds:.1f} req/s overall; errors: {len(load.errors)}")
     for e in load.errors[:5]:

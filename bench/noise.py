@@ -13,7 +13,6 @@ Also: numba compile time with a cold cache and process start to first fbm with a
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import subprocess
 import sys
@@ -26,8 +25,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from _bench import threads  # noqa: E402
+
+import texgraph  # noqa: E402
 from texgraph import noise  # noqa: E402
-from texgraph.kernels.noise import _STEP, KEN_PERM  # noqa: E402
+from texgraph.engine import Engine  # noqa: E402
+from texgraph.kernels.noise import KEN_PERM, OCTAVE_SHIFT  # noqa: E402
+from texgraph.kernels.parallel import threads as n_threads  # noqa: E402
 
 OCT = 6
 
@@ -37,35 +41,20 @@ def measure(cases, runs: int):
     each case per round, so a noisy neighbour slows all of them alike). Returns
     {name: (median seconds, median cpu/wall, last result)}."""
     for _, fn, env, _ in cases:  # warm-up: compilation, caches, thread pool
-        with _threads(env):
+        with threads(env):
             fn()
     walls = {c[0]: [] for c in cases}
     ratios = {c[0]: [] for c in cases}
     last = {}
     for _ in range(runs):
         for name, fn, env, _ in cases:
-            with _threads(env):
+            with threads(env):
                 c0, t0 = time.process_time(), time.perf_counter()
                 last[name] = fn()
                 t1, c1 = time.perf_counter(), time.process_time()
             walls[name].append(t1 - t0)
             ratios[name].append((c1 - c0) / max(t1 - t0, 1e-9))
     return {k: (float(np.median(walls[k])), float(np.median(ratios[k])), last[k]) for k in walls}
-
-
-@contextlib.contextmanager
-def _threads(n):
-    old = os.environ.get("TEXGRAPH_THREADS")
-    if n:
-        os.environ["TEXGRAPH_THREADS"] = str(n)
-    try:
-        yield
-    finally:
-        if n:
-            if old is None:
-                del os.environ["TEXGRAPH_THREADS"]
-            else:
-                os.environ["TEXGRAPH_THREADS"] = old
 
 
 # --- a plain vectorised NumPy Perlin fBm (Ken Perlin's reference, float64) ---------------
@@ -104,18 +93,22 @@ def np_perlin3(x, y, z):
                           _grad(_P[bb + 1], x - 1, y - 1, z - 1))))
 
 
+def np_fractal3(q, octaves, turbulence=False):
+    """texgraph's octave loop in NumPy float64: the sum over i < ceil(octaves) of
+    0.5^i min(1, octaves - i) n(2^i q + i OCTAVE_SHIFT), n = Perlin (|Perlin| for
+    turbulence)."""
+    acc = np.zeros(len(q))
+    f, amp = 1.0, 1.0
+    for o in range(int(np.ceil(octaves))):
+        v = np_perlin3(*(q[:, k] * f + o * OCTAVE_SHIFT[k] for k in range(3)))
+        acc += amp * min(1.0, octaves - o) * (np.abs(v) if turbulence else v)
+        f, amp = f * 2.0, amp * 0.5
+    return acc
+
+
 def np_fbm3(p, chunk=1 << 18):
-    out = np.empty(p.shape[0])
-    for lo in range(0, p.shape[0], chunk):
-        q = p[lo:lo + chunk]
-        acc = np.zeros(q.shape[0])
-        f, a = 1.0, 1.0
-        for i in range(OCT):  # same octave shifts as texgraph's fBm
-            acc += a * np_perlin3(q[:, 0] * f + i * _STEP[0], q[:, 1] * f + i * _STEP[1],
-                                  q[:, 2] * f + i * _STEP[2])
-            f, a = f * 2.0, a * 0.5
-        out[lo:lo + chunk] = acc
-    return out
+    return np.concatenate([np_fractal3(p[lo:lo + chunk], OCT)
+                           for lo in range(0, p.shape[0], chunk)])
 
 
 # --- helpers run in fresh processes ------------------------------------------------------
@@ -203,22 +196,15 @@ def main() -> None:
     j = (np.arange(s) + 0.5) / s
     u, v = np.meshgrid(j * 8.0, j[::-1] * 8.0)
     p = np.column_stack([u.ravel(), v.ravel(), np.full(n, 0.37)])
-    from texgraph.kernels.parallel import threads
-    cases = [(f"texgraph.noise.fbm3 ({threads()} threads)",
+    cases = [(f"texgraph.noise.fbm3 ({n_threads()} threads)",
               lambda: noise.fbm3(p, octaves=OCT), None, ""),
              ("texgraph.noise.fbm3 (1 thread)", lambda: noise.fbm3(p, octaves=OCT), 1, "")]
-    bake_note = None
-    try:
-        import texgraph
-        from texgraph.engine import Engine
-        for aa in ("off", "auto"):
-            g = texgraph.load({"texgraph": 1, "nodes": {"n": {"type": "fbm", "params": {
-                "octaves": OCT, "scale": 8.0, "antialias": aa}}}, "outputs": {"height": "n"}})
-            cases.append((f"texgraph.bake one fbm node (antialias {aa})",
-                          lambda g=g: texgraph.bake(g, s, s, engine=Engine()), None,
-                          "graph + engine + fresh cache"))
-    except Exception as e:  # noqa: BLE001  (the engine may not exist yet)
-        bake_note = f"n/a ({type(e).__name__}: {e})"
+    for aa in ("off", "auto"):
+        g = texgraph.load({"texgraph": 1, "nodes": {"n": {"type": "fbm", "params": {
+            "octaves": OCT, "scale": 8.0, "antialias": aa}}}, "outputs": {"height": "n"}})
+        cases.append((f"texgraph.bake one fbm node (antialias {aa})",
+                      lambda g=g: texgraph.bake(g, s, s, engine=Engine()), None,
+                      "graph + engine + fresh cache"))
 
     from pyfastnoiselite.pyfastnoiselite import FastNoiseLite, FractalType, NoiseType
     fnl = FastNoiseLite(0)
@@ -252,8 +238,6 @@ def main() -> None:
     tf = res["FastNoiseLite Perlin fBm (gen_from_coords)"][0]
     rows = [(name, res[name][0] * (8 if "NumPy" in name else 1), res[name][1], note)
             for name, _, _, note in cases]
-    if bake_note:
-        rows.insert(2, ("texgraph.bake one fbm node", float("nan"), float("nan"), bake_note))
     err = float(np.abs(ours[: n // 8].astype(np.float64) - ref).max())
     print(f"{s}x{s} samples, 3-D Perlin fBm, {OCT} octaves, median of {runs} runs, "
           f"{os.cpu_count()} cores\n")
@@ -267,7 +251,7 @@ def main() -> None:
     print(f"\nthreads = process CPU time / wall time. FastNoiseLite: {fr:.2f}, i.e. "
           f"{'single-threaded' if fr < 1.2 else 'multi-threaded'} (gen_from_coords runs one C++ "
           "loop); texgraph splits the range over parallel.run's pool (cores = "
-          f"{threads()}); opensimplex parallelises each grid call with numba prange.")
+          f"{n_threads()}); opensimplex parallelises each grid call with numba prange.")
     print(f"sanity: texgraph fbm3 (float32) vs the NumPy float64 fBm: max |diff| {err:.1e}")
     if not args.no_startup:
         print()

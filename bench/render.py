@@ -3,8 +3,8 @@
 Part 1 (always): the render pipeline with a fake ``evaluate`` that returns precomputed channel
 arrays (what an engine cache hit costs at most), per stage, plus the same shading + compositing
 + sRGB encoding written in plain numpy (the peer, same inputs, same run) and the ratio.
-Part 2 (when ``texgraph.load`` / ``texgraph.render`` and examples/*.json exist): every example
-graph warm, after a one-parameter graph edit, and after a light-only scene edit.
+Part 2: every example graph (or the given ones) warm, after a one-parameter graph edit, and
+after a light-only scene edit.
 
     python bench/render.py [graph.json ...]   (default: examples/*.json; TEXGRAPH_THREADS
                                                bounds the kernel threads)
@@ -12,6 +12,7 @@ graph warm, after a one-parameter graph edit, and after a light-only scene edit.
 
 from __future__ import annotations
 
+import json
 import statistics
 import sys
 import time
@@ -22,6 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from texgraph import load, render  # noqa: E402
 from texgraph.channels import CHANNELS  # noqa: E402
 from texgraph.renderer import load_scene, render_scene  # noqa: E402
 from texgraph.renderer.geometry import CACHE  # noqa: E402
@@ -44,9 +46,9 @@ class CachedEval:
         for c in channels:
             k = (ctx.key, c)
             if k not in self.memo:
-                ch = CHANNELS[c]
-                d = self.values.get(c, ch.default)
-                d = CHANNELS[d].default if isinstance(d, str) else d
+                d = self.values.get(c, CHANNELS[c].default)
+                if isinstance(d, str):  # a default naming another channel: its given value
+                    d = self.values.get(d, CHANNELS[d].default)
                 if callable(d):
                     a = d(ctx)
                 else:
@@ -141,19 +143,6 @@ def part1():
           f"{p * 1e3:.2f} ms, ratio peer/ours {p / ours:.1f}x")
 
 
-def _api():
-    try:
-        import texgraph
-        from texgraph import api
-    except Exception as e:  # the engine may not be importable yet
-        return None, None, f"texgraph API unavailable: {e}"
-    render = getattr(api, "render", None)
-    load = getattr(texgraph, "load", None)
-    if not callable(render) or not callable(load):
-        return None, None, "texgraph.render / texgraph.load missing"
-    return render, load, ""
-
-
 def _edit_param(data: dict, k: int) -> dict:
     """A copy of the graph JSON with one float param of the first eligible node nudged."""
     import copy
@@ -176,9 +165,7 @@ def _edit_param(data: dict, k: int) -> dict:
     return data
 
 
-def _bench_example(path: Path, render, load) -> None:
-    import json
-
+def _bench_example(path: Path) -> None:
     data = json.loads(path.read_text())
     graph = load(path)
     scene = load_scene(None)
@@ -211,14 +198,10 @@ def _bench_example(path: Path, render, load) -> None:
 
 
 def part2(paths: list[str]):
-    render, load, why = _api()
     examples = [Path(p) for p in paths] or sorted((ROOT / "examples").glob("*.json"))
-    if render is None or not examples:
-        print(f"\nexample graphs: skipped ({why or 'no examples/*.json'})")
-        return
     _header(f"example graphs, {SIZE}x{SIZE} sphere preview, srgb8 (engine: texgraph.render)")
     for path in examples:
-        _bench_example(path, render, load)
+        _bench_example(path)
 
 
 if __name__ == "__main__":

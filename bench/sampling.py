@@ -9,11 +9,11 @@ second on the same uv, median of the runs. Run: ``PYTHONPATH=. python bench/samp
 
 from __future__ import annotations
 
-import os
 import statistics
 import time
 
 import numpy as np
+from _bench import threads
 from scipy import ndimage
 
 from texgraph.kernels import parallel
@@ -98,15 +98,8 @@ def timed(fn, runs=RUNS):
 
 def with_threads(n, fn):
     def call():
-        old = os.environ.get("TEXGRAPH_THREADS")
-        os.environ["TEXGRAPH_THREADS"] = str(n)
-        try:
+        with threads(n):
             return fn()
-        finally:
-            if old is None:
-                del os.environ["TEXGRAPH_THREADS"]
-            else:
-                os.environ["TEXGRAPH_THREADS"] = old
     return call
 
 
@@ -127,10 +120,10 @@ def main() -> None:
 
     rows = []
     for filt in ("nearest", "bilinear", "trilinear", "anisotropic"):
-        for threads in sorted({1, cores}):
-            s = timed(with_threads(threads, lambda f=filt: sample(pyr, uv, dx, dy, f)))
+        for n_thr in sorted({1, cores}):
+            s = timed(with_threads(n_thr, lambda f=filt: sample(pyr, uv, dx, dy, f)))
             err = rmse(sample(pyr, euv, edx, edy, filt))
-            rows.append((f"texgraph {filt} ({threads} thr)", s, err))
+            rows.append((f"texgraph {filt} ({n_thr} thr)", s, err))
     rows.append(("scipy map_coordinates order 1", timed(lambda: scipy_bilinear(img, uv)),
                  rmse(scipy_bilinear(img, euv))))
     rows.append(("pure NumPy bilinear", timed(lambda: numpy_bilinear(img, uv)),

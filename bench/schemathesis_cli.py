@@ -1,10 +1,11 @@
 """Schemathesis CLI (`st run`) against the running service over loopback: 0 server errors.
 
-Starts ``uvicorn server.main:app`` in a subprocess on a free 127.0.0.1 port (small limits,
-see LIMITS), runs ``st run <url>/openapi.json --checks not_a_server_error,...`` with a fixed
-seed, then counts every request schemathesis sent (from its NDJSON report) by status, and
-the server's own "internal error" log lines. Exits 1 if any response was a 5xx, the CLI
-reported a failure, or fewer than ``--min-requests`` requests were sent.
+Starts ``uvicorn server.main:app`` (server/process.py's ServerProcess) on a free 127.0.0.1
+port (small limits, see LIMITS), runs ``st run <url>/openapi.json --checks
+not_a_server_error,...`` with a fixed seed, then counts every request schemathesis sent
+(from its NDJSON report) by status, and the server's own "internal error" log lines. Exits
+1 if any response was a 5xx, the CLI reported a failure, or fewer than ``--min-requests``
+requests were sent.
 
 A ``before_call`` hook (written to a temporary module, loaded with SCHEMATHESIS_HOOKS) maps
 3 of 4 schema-valid widths/heights into 1..16 so that generated graphs reach evaluation
@@ -22,16 +23,17 @@ import collections
 import json
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import httpx
-
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from server.process import ServerProcess  # noqa: E402
+
 LIMITS = {"WARMUP": "0", "MAX_SIDE": "64", "MAX_PIXELS": str(64 * 64), "MAX_NODES": "24",
           "MAX_DEPTH": "16", "MAX_OCTAVES": "8", "MAX_IMAGE_BYTES": str(64 << 10),
           "MAX_IMAGE_PIXELS": str(256 * 256), "MAX_WORK": str(16 * 16 * 400),
@@ -60,46 +62,6 @@ def before_call(ctx, case, **kwargs):
 '''
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_server(log_path: Path, workers: int = 1) -> tuple[subprocess.Popen, str]:
-    port = free_port()
-    env = {**os.environ, "PYTHONPATH": str(ROOT),
-           **{f"TEXGRAPH_{k}": v for k, v in LIMITS.items()}}
-    cmd = [sys.executable, "-m", "uvicorn", "server.main:app", "--host", "127.0.0.1",
-           "--port", str(port), "--log-level", "warning"]
-    if workers > 1:
-        cmd += ["--workers", str(workers)]
-    log = log_path.open("wb")
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise SystemExit(f"the server exited during start-up; see {log_path}")
-        try:
-            if httpx.get(url + "/api/health", timeout=2).status_code == 200:
-                return proc, url
-        except httpx.TransportError:
-            pass
-        time.sleep(0.2)
-    proc.kill()
-    raise SystemExit("the server did not start in time")
-
-
-def stop(proc: subprocess.Popen) -> None:
-    proc.terminate()
-    try:
-        proc.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-
-
 def count_requests(ndjson: Path) -> collections.Counter:
     """Responses by status code (None: no response, a network error) from the NDJSON report."""
     statuses: collections.Counter = collections.Counter()
@@ -124,21 +86,24 @@ def run(max_examples: int, phases: str, seed: int, workers: int, st_workers: int
         tmp = Path(tmp)
         (tmp / "texgraph_st_hooks.py").write_text(HOOKS)
         log = tmp / "server.log"
-        proc, url = start_server(log, workers)
-        cmd = [st, "run", f"{url}/openapi.json", "--checks", CHECKS, "--max-examples",
-               str(max_examples), "--seed", str(seed), "--phases", phases, "--workers",
-               str(st_workers), "--report", "ndjson", "--report-dir", str(tmp / "report"),
-               "--request-timeout", "60", "--suppress-health-check", "all"]
-        if max_time:
-            cmd += ["--max-time", str(max_time)]
-        env = {**os.environ, "SCHEMATHESIS_HOOKS": "texgraph_st_hooks",
-               "PYTHONPATH": str(tmp)}
-        t0 = time.perf_counter()
+        server = ServerProcess(workers=workers, log=log,
+                               env={f"TEXGRAPH_{k}": v for k, v in LIMITS.items()})
         try:
+            server.wait_ready(warm=False, timeout=120)
+            cmd = [st, "run", f"{server.url}/openapi.json", "--checks", CHECKS,
+                   "--max-examples", str(max_examples), "--seed", str(seed), "--phases", phases,
+                   "--workers", str(st_workers), "--report", "ndjson", "--report-dir",
+                   str(tmp / "report"), "--request-timeout", "60", "--suppress-health-check",
+                   "all"]
+            if max_time:
+                cmd += ["--max-time", str(max_time)]
+            env = {**os.environ, "SCHEMATHESIS_HOOKS": "texgraph_st_hooks",
+                   "PYTHONPATH": str(tmp)}
+            t0 = time.perf_counter()
             done = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True,
                                   timeout=3600)
         finally:
-            stop(proc)
+            server.stop(timeout=15)
         seconds = time.perf_counter() - t0
         statuses = count_requests(next((tmp / "report").glob("*.ndjson")))
         server_log = log.read_text(errors="replace")

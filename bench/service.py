@@ -32,51 +32,11 @@ import httpx
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from _bench import edit_target, windows_rate  # noqa: E402
+
 from server.process import ServerProcess  # noqa: E402
 
-FALLBACK = {"texgraph": 1, "name": "marble (bench fallback)",
-            "nodes": {"veins": {"type": "marble", "params": {"octaves": 5}},
-                      "ramp": {"type": "color_ramp", "inputs": {"t": "veins"},
-                               "params": {"stops": [[0, [0.1, 0.1, 0.12]],
-                                                    [1, [0.92, 0.9, 0.86]]]}}},
-            "outputs": {"diffuse": "ramp", "height": "veins"}}
-WINDOWS = 5
 MAX_REQUESTS = 100_000  # per client per scenario: the loops are bounded in count and time
-
-
-def load_graph() -> tuple[dict, str]:
-    path = ROOT / "examples" / "marble.json"
-    if path.exists():
-        return json.loads(path.read_text()), "examples/marble.json"
-    return FALLBACK, "built-in marble graph (examples/marble.json not found)"
-
-
-def edit_target(graph: dict) -> tuple[str, str, float, float]:
-    """(node, float param, base value, step) to vary, as a slider does: the node nearest the
-    diffuse output (walking upstream) that has a bounded float param."""
-    from texgraph.spec import REGISTRY
-
-    nodes = graph["nodes"]
-    diffuse = graph.get("outputs", {}).get("diffuse")
-    queue = [diffuse.split(".")[0]] if isinstance(diffuse, str) else []
-    queue += list(nodes)  # then any node
-    seen = set()
-    while queue:
-        nid = queue.pop(0)
-        if nid in seen or nid not in nodes:
-            continue
-        seen.add(nid)
-        spec = REGISTRY[nodes[nid]["type"]]
-        for p in spec.params:
-            if p.kind == "float" and p.min is not None and p.max is not None:
-                base = nodes[nid].get("params", {}).get(p.name, p.default)
-                step = 1e-6 * max(abs(float(base)), 1.0)  # tiny: a new value, same look
-                if base + step * 4 * MAX_REQUESTS <= p.max:
-                    return nid, p.name, float(base), step
-        ups = [r.split(".")[0] for r in nodes[nid].get("inputs", {}).values()
-               if isinstance(r, str)]
-        queue[0:0] = ups  # breadth-first towards the inputs, before the other nodes
-    raise SystemExit("no node with a bounded float param to edit")
 
 
 def run_clients(url: str, make_body, clients: int, duration: float) -> dict:
@@ -114,11 +74,9 @@ def run_clients(url: str, make_body, clients: int, duration: float) -> dict:
         t.join()
     if errors:
         raise SystemExit(f"{len(errors)} requests failed, e.g. {errors[0]}")
-    width = duration / WINDOWS
-    rates = [sum(1 for t, _ in samples if start + i * width <= t < start + (i + 1) * width)
-             / width for i in range(WINDOWS)]
     lat = sorted(x for _, x in samples)
-    return {"rps": statistics.median(rates), "p50": lat[len(lat) // 2] * 1e3,
+    return {"rps": windows_rate([t for t, _ in samples], start, duration),
+            "p50": lat[len(lat) // 2] * 1e3,
             "p99": lat[min(len(lat) - 1, int(len(lat) * 0.99))] * 1e3, "n": len(lat),
             "evaluated": statistics.mean(s[0] for s in stats),
             "cached": statistics.mean(s[1] for s in stats)}
@@ -150,11 +108,13 @@ def main() -> int:
     ap.add_argument("--clients", type=int, default=4)
     ap.add_argument("--size", type=int, default=256)
     args = ap.parse_args()
-    graph, source = load_graph()
-    target = edit_target(graph)
+    graph = json.loads((ROOT / "examples" / "marble.json").read_text())
+    target = edit_target(graph, 1e-6, 4 * MAX_REQUESTS, start="diffuse")
+    if target is None:
+        raise SystemExit("no node with a bounded float param to edit")
     scene = {"geometry": "sphere"}
-    print(f"graph: {source}; {args.size}x{args.size} render, {args.clients} clients, "
-          f"{args.duration:g} s per scenario; edit: {target[0]}.params.{target[1]}")
+    print(f"graph: examples/marble.json; {args.size}x{args.size} render, {args.clients} "
+          f"clients, {args.duration:g} s per scenario; edit: {target[0]}.params.{target[1]}")
 
     def body(g: dict) -> dict:
         return {"graph": g, "scene": scene, "width": args.size, "height": args.size,

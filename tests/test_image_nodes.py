@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import node_params as params
 
 import texgraph.nodes.image_nodes  # noqa: F401  (registers the nodes)
 from texgraph import envmap, imageio
@@ -12,13 +13,6 @@ from texgraph.kernels.mipmap import build_pyramid
 from texgraph.spec import REGISTRY
 
 RNG = np.random.default_rng(7)
-
-
-def params(node, **over):
-    spec = REGISTRY[node]
-    p = {q.name: q.default for q in spec.params}
-    p.update(over)
-    return p
 
 
 def run(node, ctx, inputs=None, **over):

@@ -2,27 +2,24 @@
 and box filtering, against independent references (texgraph.noise as the already-tested noise,
 NumPy point formulas and dense supersampling for the filtered patterns)."""
 
+import functools
 import math
 
 import numpy as np
 import pytest
+from conftest import node_params
 
 from texgraph import noise
 from texgraph.context import grid_context, points_context
 from texgraph.nodes import procedural  # noqa: F401  (registers the nodes)
 from texgraph.spec import REGISTRY
-from texgraph.values import check_param
 
 NODES = ("perlin", "fbm", "turbulence", "ridged", "cells", "wood", "marble", "checker",
          "gradient", "bricks")
 ANIMATED = ("fbm", "turbulence", "ridged", "wood", "marble")
 
 
-def params(node, **over):
-    spec = REGISTRY[node]
-    out = {p.name: p.default for p in spec.params}
-    out.update(over)
-    return {name: check_param(spec.param(name), v) for name, v in out.items()}
+params = functools.partial(node_params, check=True)
 
 
 def run(node, ctx, p=None, **over):

@@ -492,17 +492,11 @@ MANIFEST = json.loads((BAD / "expected.json").read_text())
 
 
 @pytest.fixture(scope="module")
-def corpus_client(tmp_path_factory):
-    """Production limits (the defaults), plus a texture folder holding one small image and
-    a secret next to it, so path traversal is checked against a real folder."""
-    tmp = tmp_path_factory.mktemp("corpus")
-    textures = tmp / "textures"
-    textures.mkdir()
-    Image.new("RGB", (4, 4), (200, 10, 10)).save(textures / "ok.png")
-    Image.new("RGB", (2, 2)).save(tmp / "secret.png")
-    (textures / "escape.png").symlink_to(tmp / "secret.png")
-    (tmp / "examples").mkdir()
-    app = create_app(Settings(warmup=False, textures=textures, examples_dir=tmp / "examples"))
+def corpus_client(tmp_path_factory, textures):
+    """Production limits (the defaults), plus conftest's texture folder (one small image and
+    a secret next to it), so path traversal is checked against a real folder."""
+    examples = tmp_path_factory.mktemp("corpus_examples")
+    app = create_app(Settings(warmup=False, textures=textures, examples_dir=examples))
     svc = app.state.service
     calls = []
     run = svc.pool.run

@@ -29,7 +29,6 @@ from pathlib import Path
 
 import httpx
 import pytest
-from PIL import Image
 
 from server.process import ServerProcess
 
@@ -42,18 +41,6 @@ pytestmark = pytest.mark.xdist_group("live-server")
 def uvicorn_server(log: Path, env: dict[str, str], workers: int = 1) -> ServerProcess:
     """uvicorn on a free loopback port, one kernel thread per process."""
     return ServerProcess(workers=workers, env={"TEXGRAPH_THREADS": "1", **env}, log=log)
-
-
-@pytest.fixture(scope="module")
-def textures(tmp_path_factory):
-    """The corpus's texture folder: ok.png, and escape.png linking to a file outside."""
-    tmp = tmp_path_factory.mktemp("live")
-    folder = tmp / "textures"
-    folder.mkdir()
-    Image.new("RGB", (4, 4), (200, 10, 10)).save(folder / "ok.png")
-    Image.new("RGB", (2, 2)).save(tmp / "secret.png")
-    (folder / "escape.png").symlink_to(tmp / "secret.png")
-    return folder
 
 
 @pytest.fixture(scope="module")

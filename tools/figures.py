@@ -6,8 +6,8 @@
 * fig3_4_phong_vs_blinn.png: the seed's Figure 3.4. Phong (left, n) beside Blinn-Phong
   (right, 4n) for a back-lit sphere and a plane seen at a grazing angle: at grazing angles the
   Blinn-Phong highlight stretches out as real highlights do, Phong's stays round.
-* example_<name>.png: a 512 x 512 sphere preview of every examples/*.json graph (needs the
-  engine: texgraph.load / texgraph.api.render).
+* example_<name>.png: a 512 x 512 sphere preview of every examples/*.json graph
+  (texgraph.load / texgraph.render).
 
 The seed figures need no graph: materials are sphere_grid overrides or constants returned by
 the ``evaluate`` callback.
@@ -23,6 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+import texgraph  # noqa: E402
 from texgraph.channels import CHANNELS  # noqa: E402
 from texgraph.renderer import load_scene, render_scene  # noqa: E402
 
@@ -106,15 +107,9 @@ def figure_3_4(px: int = 320, n: float = 25.0) -> np.ndarray:
 
 
 def examples() -> None:
-    try:
-        import texgraph
-        from texgraph.api import render
-    except Exception as e:  # the engine is not importable: skip, say so
-        print(f"example previews skipped: {e}")
-        return
     for path in sorted((ROOT / "examples").glob("*.json")):
         try:
-            img = render(texgraph.load(path), None, 512, 512, output="srgb8")
+            img = texgraph.render(texgraph.load(path), None, 512, 512, output="srgb8")
         except Exception as e:
             print(f"{path.name}: preview failed: {type(e).__name__}: {e}")
             continue

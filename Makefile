@@ -1,12 +1,14 @@
 # texgraph: `make run` starts the service on an example; `make test` runs every test.
-# Both create .venv when missing and install the project (with its dev extras) into it.
+# Both create .venv when missing, install the project (with its dev extras) into it, and run
+# `texgraph warmup`, which compiles every numba kernel into the on-disk cache (about a minute
+# on 2 cores the first time; a few seconds to check a warm cache afterwards).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: run test bench figures docs lint chromium clean
+.PHONY: run test warm bench figures docs lint chromium clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -21,10 +23,14 @@ chromium:
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) \
 	  >/dev/null || { echo "could not install chromium"; exit 1; }; }
 
-run: $(STAMP)
+# Compile (first time) or load-check every kernel, so no request or test pays for compiling.
+warm: $(STAMP)
+	$(VENV)/bin/texgraph warmup
+
+run: warm
 	$(VENV)/bin/texgraph serve --host 127.0.0.1 --port 8000
 
-test: $(STAMP) lint chromium
+test: $(STAMP) lint chromium warm
 	$(PY) -m pytest -n 2 --dist loadgroup $(PYTEST_ARGS)
 
 # accuracy.py also runs (and prints) bench/noise.py, bench/sampling.py and bench/startup.py.

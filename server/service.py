@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from functools import cached_property
-from pathlib import Path
 from typing import Any, TypeVar
 
 from fastapi import Request
@@ -19,6 +18,7 @@ import texgraph
 from texgraph.engine import Engine
 from texgraph.errors import GraphError, Problem
 from texgraph.graph import parse_json
+from texgraph.resources import example_graphs
 
 from .errors import ApiError, field_path, pydantic_problems
 from .limits import check_raw_graph
@@ -39,16 +39,7 @@ class Service:
     @cached_property
     def examples(self) -> dict[str, dict[str, Any]]:
         """name (file stem) -> graph data, for every valid examples/*.json (read once)."""
-        out: dict[str, dict[str, Any]] = {}
-        folder = self.settings.examples_dir
-        for path in sorted(Path(folder).glob("*.json")) if Path(folder).is_dir() else []:
-            try:
-                data = parse_json(path.read_bytes())
-                texgraph.load(data)
-            except (GraphError, OSError, ValueError):
-                continue  # a broken example is left out rather than served
-            out[path.stem] = data
-        return out
+        return example_graphs(self.settings.examples_dir)
 
     def example_title(self, name: str) -> str:
         data = self.examples[name]

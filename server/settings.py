@@ -16,8 +16,8 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from texgraph.kernels.parallel import threads
+from texgraph.resources import data_dir
 
-ROOT = Path(__file__).resolve().parent.parent
 ENV_PREFIX = "TEXGRAPH_"
 
 
@@ -28,8 +28,12 @@ class Settings(BaseModel):
 
     textures: Path | None = Field(None, description="folder of textures graphs may name; "
                                                     "None: only embedded data: URIs")
-    examples_dir: Path = Field(ROOT / "examples", description="folder of example graphs")
-    web_dir: Path = Field(ROOT / "web", description="the web preview's static files")
+    examples_dir: Path = Field(default_factory=lambda: data_dir("examples"),
+                               description="folder of example graphs (default: the shipped "
+                                           "examples)")
+    web_dir: Path = Field(default_factory=lambda: data_dir("web"),
+                          description="the web editor's static files (default: the shipped "
+                                      "page)")
     cache_bytes: int = Field(128 << 20, ge=0, description="engine result cache (LRU) bytes")
     max_body_bytes: int = Field(16 << 20, ge=1024, description="request body bytes")
     max_side: int = Field(2048, ge=1, le=16384, description="width and height, pixels")

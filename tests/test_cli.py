@@ -1,4 +1,5 @@
-"""The texgraph command: bake, render (still and animated), validate, nodes, schema."""
+"""The texgraph command: bake, render (still and animated), validate, examples, nodes, schema,
+exit codes (0 ok, 1 invalid input, 2 usage) and --json summaries."""
 
 import json
 import subprocess
@@ -55,7 +56,7 @@ def test_validate_reports_node_and_field(tmp_path, capsys):
 
 def test_nodes_and_schema_come_from_the_registry(capsys):
     assert main(["nodes", "--json"]) == 0
-    listed = json.loads(capsys.readouterr().out)
+    listed = json.loads(capsys.readouterr().out)["nodes"]
     assert {n["type"] for n in listed} == set(REGISTRY)
     assert main(["schema"]) == 0
     schema = json.loads(capsys.readouterr().out)
@@ -84,3 +85,60 @@ def test_cli_entry_point_runs_as_a_process(tmp_path):
     r = subprocess.run([sys.executable, "-m", "texgraph.cli", "validate",
                         str(EX / "nope.json")], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 1 and "cannot read graph file" in r.stderr
+
+
+def test_version_names_the_kernel_cache(capsys):
+    import texgraph
+    from texgraph.kernels.compile_cache import cache_dir
+
+    assert main(["--version"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"texgraph {texgraph.__version__} ") and cache_dir() in out
+
+
+def test_exit_codes_are_0_ok_1_invalid_input_2_usage(tmp_path, capsys):
+    assert main(["validate", "--example", "marble"]) == 0
+    assert main(["no-such-command"]) == 2
+    assert main(["bake", "--size", "0", str(EX / "marble.json")]) == 2
+    assert main(["render"]) == 2  # neither GRAPH nor --example
+    assert main(["render", str(EX / "marble.json"), "--example", "marble"]) == 2
+    assert main(["render", str(EX / "marble.json"), "--frames", "0"]) == 2
+    assert main(["validate", str(tmp_path / "missing.json")]) == 1
+    assert main(["validate", "--example", "no-such-example"]) == 1
+    bad_scene = tmp_path / "scene.json"
+    bad_scene.write_text('{"geometry": "dodecahedron"}')
+    assert main(["render", "--example", "marble", "--scene", str(bad_scene), "--size", "8",
+                 "-o", str(tmp_path / "x.png")]) == 1
+    err = capsys.readouterr().err
+    assert "no example named 'no-such-example'" in err and "marble" in err
+    assert "geometry" in err
+
+
+def test_json_summaries_for_scripts(tmp_path, capsys):
+    out_dir = tmp_path / "maps"
+    assert main(["bake", "--example", "stone", "--size", "16", "--out", str(out_dir),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["ok"] is True and summary["command"] == "bake"
+    assert {Path(f).name for f in summary["files"]} == {f"{c}.png" for c in summary["channels"]}
+    assert all(Path(f).is_file() for f in summary["files"])
+    assert summary["stats"]["nodes_evaluated"] > 0 and summary["graph"]["name"]
+
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"texgraph": 1, "nodes": {"n": {"type": "fbm",
+                                                             "params": {"octaves": -3}}}}))
+    assert main(["--json", "validate", str(bad)]) == 1
+    failed = json.loads(capsys.readouterr().out)
+    assert failed["ok"] is False and failed["exit_code"] == 1
+    assert failed["errors"][0]["node"] == "n" and failed["errors"][0]["field"] == \
+        "params.octaves"
+
+    assert main(["examples", "--json"]) == 0
+    names = {e["name"] for e in json.loads(capsys.readouterr().out)["examples"]}
+    assert names == {p.stem for p in EX.glob("*.json")}
+
+
+def test_render_an_example_by_name_from_anywhere(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no checkout-relative path is involved
+    assert main(["render", "--example", "marble", "--size", "24", "-o", "m.png"]) == 0
+    assert Image.open(tmp_path / "m.png").size == (24, 24)

@@ -53,7 +53,11 @@ def server(tmp_path_factory):
     proc = ServerProcess(cli=True, log=log, env={"TEXGRAPH_EXAMPLES_DIR": str(examples),
                                                  "TEXGRAPH_THREADS": "2"})
     try:
-        proc.wait_ready(warm=False, timeout=60)
+        # The readiness signal: /api/health reports "warm" once the service's warm-up has
+        # compiled (cold numba cache) or loaded the kernels its examples use. The ceiling is
+        # far above a cold compile with both cores busy (~2 min); the page's own time-outs
+        # below then only cover warm work.
+        proc.wait_ready(warm=True, timeout=900)
         assert f"{proc.url}/" in log.read_text()  # `texgraph serve` prints the URL
         yield proc.url
     finally:

@@ -5,6 +5,11 @@
 >>> maps = texgraph.bake(g, 256, 256)                    # doctest: +SKIP
 >>> img = texgraph.render(g, output="srgb8")             # doctest: +SKIP
 """
+# ruff: noqa: E402  (the kernel cache is configured before any kernel module is imported)
+
+from .kernels import compile_cache as _compile_cache
+
+CACHE_RULE = _compile_cache.configure()
 
 from . import noise
 from .api import bake, evaluate, load, render

@@ -1,4 +1,12 @@
-"""The ``texgraph`` command: bake, render, validate, nodes, schema, serve."""
+"""The ``texgraph`` command: bake, render, validate, examples, nodes, schema, warmup, serve.
+
+Exit codes (docs/cli.md): 0 success; 1 invalid input or failed work (a graph or scene that
+does not validate, an unreadable file, a node that fails to evaluate); 2 usage (unknown
+command or option, bad option value). ``--json`` (before or after the command) prints one
+JSON object on stdout instead of the human lines: ``{"ok": true, "command": ..., ...}`` on
+success, ``{"ok": false, "exit_code": N, "errors": [{node, field, message, text}]}`` on
+failure; human-readable errors still go to stderr.
+"""
 
 from __future__ import annotations
 
@@ -49,36 +57,73 @@ def encode_channel(name: str, arr: np.ndarray) -> tuple[np.ndarray, int, bool, d
     return arr, 8, True, {"encoding": "srgb", "bits": 8}
 
 
-def cmd_bake(args) -> int:
-    from . import api, imageio
+class Output:
+    """What a command reports: human lines on stdout (not in ``--json`` mode), warnings on
+    stderr, and the fields of the JSON summary."""
 
-    graph = api.load(args.graph)
+    def __init__(self, command: str, as_json: bool):
+        self.as_json = as_json
+        self.summary: dict = {"ok": True, "command": command}
+        self.warnings: list[str] = []
+
+    def say(self, text: str) -> None:
+        if not self.as_json:
+            print(text)
+
+    def warn(self, text: str) -> None:
+        if text not in self.warnings:
+            self.warnings.append(text)
+            print(f"warning: {text}", file=sys.stderr)
+
+
+def _load_graph(args, out: Output):
+    """The graph named by the GRAPH argument or ``--example NAME``; its warnings reported."""
+    from . import api
+    from .resources import example_path
+
+    source = example_path(args.example) if args.example else args.graph
+    graph = api.load(source)
+    out.summary["graph"] = {"name": graph.name, "source": str(source),
+                            "nodes": len(graph.nodes), "channels": list(graph.outputs)}
+    for w in getattr(graph, "warnings", ()):
+        out.warn(str(w))
+    return graph
+
+
+def cmd_bake(args, out: Output) -> int:
+    from . import api, imageio
+    from .graph import write_text_atomic
+
+    graph = _load_graph(args, out)
     width, height = args.size
     channels = args.channels.split(",") if args.channels else None
-    images, stats = api.bake(graph, width, height, args.time, channels, return_stats=True)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    images, stats = api.bake(graph, width, height, args.time, channels,
+                             supersample=args.supersample, return_stats=True)
+    folder = Path(args.out)
+    folder.mkdir(parents=True, exist_ok=True)
     manifest = {"graph": graph.name, "width": width, "height": height, "time": args.time,
                 "channels": {}}
     for name, arr in images.items():
         pixels, bits, srgb, entry = encode_channel(name, arr)
-        path = out / f"{name}.png"
+        path = folder / f"{name}.png"
         imageio.save_png(path, pixels, bits=bits, srgb=srgb)
         entry["file"] = path.name
         if args.npy:  # atomic like the PNGs: a killed bake leaves no truncated .npy
             buf = io.BytesIO()
             np.save(buf, arr)
-            imageio.write_atomic(out / f"{name}.npy", buf.getvalue())
+            imageio.write_atomic(folder / f"{name}.npy", buf.getvalue())
             entry["npy"] = f"{name}.npy"
         manifest["channels"][name] = entry
-        print(f"wrote {path}")
-    from .graph import write_text_atomic
-
-    write_text_atomic(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
-    print(f"{stats.nodes_evaluated} nodes evaluated, {stats.nodes_cached} cached, "
-          f"{stats.seconds * 1000:.1f} ms")
+        out.say(f"wrote {path}")
+    write_text_atomic(folder / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+    out.say(f"{stats.nodes_evaluated} nodes evaluated, {stats.nodes_cached} cached, "
+            f"{stats.seconds * 1000:.1f} ms")
     for w in stats.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        out.warn(w)
+    out.summary.update(out_dir=str(folder), manifest=str(folder / "manifest.json"),
+                       files=[str(folder / e["file"]) for e in manifest["channels"].values()],
+                       channels=manifest["channels"], width=width, height=height,
+                       stats=stats.to_dict())
     return 0
 
 
@@ -91,107 +136,185 @@ def _scene(args):
     return scene
 
 
-def cmd_render(args) -> int:
+def cmd_render(args, out: Output) -> int:
     from . import api, imageio
 
-    graph = api.load(args.graph)
+    graph = _load_graph(args, out)
     scene = _scene(args)
     width, height = args.size
-    out = Path(args.output)
-    if args.frames <= 1:
-        image, stats = api.render(graph, scene, width, height, args.time, "srgb8",
-                                  return_stats=True)
-        imageio.save_png(out, image.astype(np.float32) / 255.0, bits=8, srgb=False)
-        print(f"wrote {out} ({stats.get('points_shaded', 0)} points shaded)")
-        return 0
-    frames = []
-    t0 = time.perf_counter()
-    for k in range(args.frames):
-        t = args.time + k / args.fps
-        frames.append(api.render(graph, scene, width, height, t, "srgb8"))
-        done = k + 1
-        bar = "#" * (30 * done // args.frames)
-        rate = done / max(time.perf_counter() - t0, 1e-9)
-        print(f"\r[{bar:<30}] {done}/{args.frames} frames, {rate:.1f} fps", end="",
-              file=sys.stderr, flush=True)
-    print(file=sys.stderr)
-    imageio.save_animation(out, frames, fps=args.fps)
-    print(f"wrote {out} ({args.frames} frames at {args.fps} fps)")
+    path = Path(args.output)
+    times = [args.time + k / args.fps for k in range(args.frames)]
+    frames, t0, shaded = [], time.perf_counter(), 0
+    for k, t in enumerate(times):
+        image, stats = api.render(graph, scene, width, height, t, "srgb8",
+                                  supersample=args.supersample, return_stats=True)
+        frames.append(image)
+        shaded += stats.get("points_shaded", 0)
+        for w in stats.get("warnings") or ():
+            out.warn(w)
+        if args.frames > 1 and not args.json:
+            bar = "#" * (30 * (k + 1) // args.frames)
+            rate = (k + 1) / max(time.perf_counter() - t0, 1e-9)
+            print(f"\r[{bar:<30}] {k + 1}/{args.frames} frames, {rate:.1f} fps", end="",
+                  file=sys.stderr, flush=True)
+    if args.frames == 1:
+        imageio.save_png(path, frames[0].astype(np.float32) / 255.0, bits=8, srgb=False)
+        out.say(f"wrote {path} ({shaded} points shaded)")
+    else:
+        if not args.json:
+            print(file=sys.stderr)
+        imageio.save_animation(path, frames, fps=args.fps)
+        out.say(f"wrote {path} ({args.frames} frames at {args.fps:g} fps)")
+    out.summary.update(file=str(path), width=width, height=height, frames=args.frames,
+                       points_shaded=shaded, seconds=round(time.perf_counter() - t0, 6))
     return 0
 
 
-def cmd_validate(args) -> int:
-    from . import api
-
-    graph = api.load(args.graph)
-    print(f"{args.graph}: ok ({len(graph.nodes)} nodes, channels: "
-          f"{', '.join(graph.outputs) or 'none'})")
+def cmd_validate(args, out: Output) -> int:
+    graph = _load_graph(args, out)
+    source = out.summary["graph"]["source"]
+    out.say(f"{source}: ok ({len(graph.nodes)} nodes, channels: "
+            f"{', '.join(graph.outputs) or 'none'})")
     return 0
 
 
-def cmd_nodes(args) -> int:
+def cmd_examples(args, out: Output) -> int:
+    from .resources import data_dir, example_graphs
+
+    graphs = example_graphs()
+    rows = [{"name": name, "title": data.get("name", name),
+             "description": data.get("description", ""),
+             "file": str(data_dir("examples") / f"{name}.json")} for name, data in graphs.items()]
+    for r in rows:
+        out.say(f"{r['name']}: {r['title']}" + (f" -- {r['description']}"
+                                                if r["description"] else ""))
+    out.summary["examples"] = rows
+    return 0
+
+
+def cmd_nodes(args, out: Output) -> int:
     from . import nodes as _nodes  # noqa: F401
     from .spec import REGISTRY
 
-    if args.json:
-        print(json.dumps([s.describe() for s in REGISTRY.values()], indent=2))
-        return 0
+    out.summary["nodes"] = [s.describe() for s in REGISTRY.values()]
     for spec in sorted(REGISTRY.values(), key=lambda s: (s.category, s.type)):
-        print(f"{spec.type} [{spec.category}]: {spec.doc}")
+        out.say(f"{spec.type} [{spec.category}]: {spec.doc}")
         for i in spec.inputs:
-            print(f"    input  {i.name} ({i.socket}): {i.doc}")
+            out.say(f"    input  {i.name} ({i.socket}): {i.doc}")
         for o in spec.outputs:
-            print(f"    output {o.name} ({o.socket}): {o.doc}")
+            out.say(f"    output {o.name} ({o.socket}): {o.doc}")
         for p in spec.params:
             rng = "" if p.min is None else f" [{p.min:g}, {p.max:g}]"
             ch = f" {{{', '.join(p.choices)}}}" if p.choices else ""
             unit = f" {p.unit}" if p.unit else ""
-            print(f"    param  {p.name} ({p.kind}{ch}{rng}{unit}) = {p.default!r}: {p.doc}")
+            out.say(f"    param  {p.name} ({p.kind}{ch}{rng}{unit}) = {p.default!r}: {p.doc}")
     return 0
 
 
-def cmd_schema(args) -> int:
+def cmd_schema(args, out: Output) -> int:
     from .schema import graph_json_schema
 
-    print(json.dumps(graph_json_schema(), indent=2))
+    schema = graph_json_schema()
+    out.summary["schema"] = schema
+    out.say(json.dumps(schema, indent=2))
     return 0
 
 
-def cmd_serve(args) -> int:
+def cmd_warmup(args, out: Output) -> int:
+    from .kernels.compile_cache import cache_dir
+    from .warmup import default_jobs, warm_up
+
+    jobs = args.jobs or default_jobs()
+    report = warm_up(jobs)
+    out.summary.update(report.to_dict(), processes=jobs, cache_dir=cache_dir())
+    out.say(f"warm-up: {report.jobs} jobs in {report.seconds:.1f} s on {jobs} process(es): "
+            f"{len(report.compiled)} kernels compiled, {len(report.loaded)} loaded from "
+            f"{cache_dir()}")
+    for f in report.failures:
+        out.warn(f"warm-up job {f}")
+    if report.unreached:
+        out.warn("kernels no warm-up job reached (they compile on first use): "
+                 + ", ".join(sorted(report.unreached)))
+    return 0
+
+
+def cmd_serve(args, out: Output) -> int:
     from server.main import serve
 
     return serve(host=args.host, port=args.port, textures=args.textures)
 
 
+def _version() -> str:
+    import platform
+
+    import numba
+
+    from . import __version__
+    from .kernels.compile_cache import cache_dir
+
+    return (f"texgraph {__version__} (Python {platform.python_version()}, numba "
+            f"{numba.__version__}; kernel cache: {cache_dir()})")
+
+
+class _Version(argparse.Action):
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(_version())
+        parser.exit(0)
+
+
+def _graph_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("graph", nargs="?", help="a texgraph/1 JSON file")
+    p.add_argument("--example", metavar="NAME", help="a shipped example instead of GRAPH "
+                   "(see `texgraph examples`)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="texgraph", description=__doc__)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
+                        help="print one JSON summary on stdout instead of text")
+    ap = argparse.ArgumentParser(prog="texgraph", description=__doc__.split("\n")[0],
+                                 parents=[common],
+                                 epilog="exit codes: 0 ok, 1 invalid input or failed work, "
+                                        "2 usage (docs/cli.md)")
+    ap.add_argument("--version", action=_Version, nargs=0,
+                    help="print the version and the kernel cache folder")
     sub = ap.add_subparsers(dest="command", required=True)
-    b = sub.add_parser("bake", help="bake a graph's channels to PNG files")
-    b.add_argument("graph")
+    b = sub.add_parser("bake", parents=[common], help="bake a graph's channels to PNG files")
+    _graph_args(b)
     b.add_argument("--size", type=_size, default=(1024, 1024), help="N or WxH (default 1024)")
-    b.add_argument("--time", type=float, default=0.0)
+    b.add_argument("--time", type=float, default=0.0, help="seconds (animated graphs)")
     b.add_argument("--channels", help="comma-separated channels (default: those the graph sets)")
+    b.add_argument("--supersample", type=int, default=1, metavar="N",
+                   help="N x N samples per pixel (default 1: the nodes' band limiting)")
     b.add_argument("--out", default="out", help="output folder")
     b.add_argument("--npy", action="store_true", help="also write float32 .npy per channel")
     b.set_defaults(fn=cmd_bake)
-    r = sub.add_parser("render", help="render a Phong preview (PNG, or GIF/APNG with --frames)")
-    r.add_argument("graph")
-    r.add_argument("--scene")
+    r = sub.add_parser("render", parents=[common],
+                       help="render a Phong preview (PNG, or GIF/APNG with --frames)")
+    _graph_args(r)
+    r.add_argument("--scene", help="a scene JSON file (default: a lit sphere)")
     r.add_argument("--size", type=_size, default=(512, 512))
     r.add_argument("--time", type=float, default=0.0)
     r.add_argument("--model", choices=("phong", "blinn-phong"))
+    r.add_argument("--supersample", type=int, default=1, metavar="N")
     r.add_argument("--frames", type=int, default=1)
     r.add_argument("--fps", type=float, default=12.0)
     r.add_argument("-o", "--output", default="preview.png")
     r.set_defaults(fn=cmd_render)
-    v = sub.add_parser("validate", help="check a graph file")
-    v.add_argument("graph")
+    v = sub.add_parser("validate", parents=[common], help="check a graph file")
+    _graph_args(v)
     v.set_defaults(fn=cmd_validate)
-    n = sub.add_parser("nodes", help="list the node types")
-    n.add_argument("--json", action="store_true")
+    e = sub.add_parser("examples", parents=[common], help="list the shipped example graphs")
+    e.set_defaults(fn=cmd_examples)
+    n = sub.add_parser("nodes", parents=[common], help="list the node types")
     n.set_defaults(fn=cmd_nodes)
-    s = sub.add_parser("schema", help="print the texgraph/1 JSON Schema")
+    s = sub.add_parser("schema", parents=[common], help="print the texgraph/1 JSON Schema")
     s.set_defaults(fn=cmd_schema)
+    w = sub.add_parser("warmup", parents=[common],
+                       help="compile every kernel into the cache (set-up runs it)")
+    w.add_argument("--jobs", type=int, default=0, metavar="N",
+                   help="processes (default: the cores, at most 2)")
+    w.set_defaults(fn=cmd_warmup)
     sv = sub.add_parser("serve", help="start the editor service")
     sv.add_argument("--host", default="127.0.0.1")
     sv.add_argument("--port", type=int, default=8000)
@@ -200,20 +323,53 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def _usage_problems(args) -> str | None:
     if getattr(args, "frames", 1) < 1 or getattr(args, "fps", 1.0) <= 0:
-        print("error: --frames must be >= 1 and --fps > 0", file=sys.stderr)
-        return 2
+        return "--frames must be >= 1 and --fps > 0"
+    if getattr(args, "supersample", 1) < 1 or getattr(args, "supersample", 1) > 16:
+        return "--supersample must be between 1 and 16"
+    if getattr(args, "jobs", 0) < 0:
+        return "--jobs must be >= 0"
+    if hasattr(args, "example") and (args.graph is None) == (args.example is None):
+        return "give either a GRAPH file or --example NAME"
+    return None
+
+
+def _fail(out: Output, code: int, problems: list[dict]) -> int:
+    for p in problems:
+        print(f"error: {p['text']}", file=sys.stderr)
+    if out.as_json:
+        print(json.dumps({"ok": False, "command": out.summary["command"], "exit_code": code,
+                          "errors": problems, "warnings": out.warnings}))
+    return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv``; returns the exit code (see the module doc)."""
+    parser = build_parser()
     try:
-        return args.fn(args)
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # argparse: 2 for usage errors, 0 for --help / --version
+        return int(e.code or 0)
+    args.json = getattr(args, "json", False)
+    out = Output(args.command, args.json)
+    usage = _usage_problems(args)
+    if usage:
+        parser.print_usage(sys.stderr)
+        return _fail(out, 2, [{"node": None, "field": None, "message": usage,
+                               "text": usage}])
+    try:
+        code = args.fn(args, out)
     except GraphError as e:
-        for p in e.problems:
-            print(f"error: {p}", file=sys.stderr)
-        return 1
+        return _fail(out, 1, [p.to_dict() for p in e.problems])
     except (EvaluationError, ValueError, OSError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
+        problem = {"node": getattr(e, "node", None), "field": getattr(e, "field", None),
+                   "message": str(e), "text": str(e)}
+        return _fail(out, 1, [problem])
+    if out.as_json:
+        out.summary["warnings"] = out.warnings
+        print(json.dumps(out.summary, default=str))
+    return code
 
 
 if __name__ == "__main__":

@@ -1,0 +1,116 @@
+"""Time from "the service listens" to "the first preview is answered", as `make run` gives it.
+
+Each run starts ``<repo>/.venv/bin/texgraph serve`` on a free loopback port in ``<repo>``
+(default: this checkout, after `make warm`), polls the port until it accepts a connection,
+and at once makes the web page's first requests for its default example (the first in
+alphabetical order): GET /api/examples, GET /api/examples/NAME, then POST /api/render (384 x
+384, the page's default scene, JSON answer) and POST /api/bake (96 x 96 thumbnails of the
+graph's channels) at the same time, as the page does. Reported: seconds from listening to
+each answer, per run, and the median; the target is the first preview within 3 s.
+
+``--cold`` points TEXGRAPH_CACHE_DIR at a fresh folder (nothing compiled: what a user would
+see without set-up's `texgraph warmup`).
+
+    python bench/first_preview.py [--repo DIR] [--runs 3] [--cold]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from server.process import free_port  # noqa: E402
+
+TARGET_S = 3.0
+SCENE = {"geometry": "sphere", "model": "blinn-phong", "exposure": 0.0,
+         "lights": [{"type": "ambient", "intensity": 0.05},
+                    {"type": "directional", "direction": [0.469846, -0.573576, -0.671010],
+                     "intensity": 1.0}]}
+
+
+def _listening(port: int) -> bool:
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+            return True
+    except OSError:
+        return False
+
+
+def one_run(repo: Path, cache_dir: str | None) -> dict[str, float]:
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    if cache_dir:
+        env["TEXGRAPH_CACHE_DIR"] = cache_dir
+    t_start = time.perf_counter()
+    proc = subprocess.Popen([str(repo / ".venv" / "bin" / "texgraph"), "serve", "--port",
+                             str(port)], cwd=repo, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        while not _listening(port):
+            if proc.poll() is not None:
+                raise RuntimeError("the service exited during start-up")
+            time.sleep(0.01)
+        t0 = time.perf_counter()
+        url = f"http://127.0.0.1:{port}"
+        with httpx.Client(base_url=url, timeout=600) as client:
+            name = client.get("/api/examples").json()["examples"][0]["name"]
+            graph = client.get(f"/api/examples/{name}").json()
+            times: dict[str, float] = {}
+
+            def post(what: str, body: dict) -> None:
+                r = client.post(f"/api/{what}", json=body)
+                r.raise_for_status()
+                times[what] = time.perf_counter() - t0
+
+            bake = {"graph": graph, "width": 96, "height": 96,
+                    "channels": list(graph["outputs"]) or ["diffuse"], "format": "json"}
+            thumbs = threading.Thread(target=post, args=("bake", bake))
+            thumbs.start()
+            post("render", {"graph": graph, "scene": SCENE, "width": 384, "height": 384,
+                            "format": "json"})
+            thumbs.join()
+        return {"example": name, "start_to_listen": t0 - t_start, **times}
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repo", type=Path, default=ROOT)
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--cold", action="store_true", help="fresh kernel cache for every run")
+    args = ap.parse_args()
+    rows = []
+    for _ in range(args.runs):
+        with tempfile.TemporaryDirectory() as tmp:
+            rows.append(one_run(args.repo.resolve(), tmp if args.cold else None))
+    print(f"first preview of {rows[0]['example']!r} ({'cold' if args.cold else 'warm'} "
+          f"kernel cache, {args.repo})")
+    print("| run | start -> listening s | listening -> preview s | listening -> thumbnails s |")
+    print("|---|---|---|---|")
+    for k, r in enumerate(rows, 1):
+        print(f"| {k} | {r['start_to_listen']:.2f} | {r['render']:.2f} | {r['bake']:.2f} |")
+    med = statistics.median(r["render"] for r in rows)
+    print(f"| median | {statistics.median(r['start_to_listen'] for r in rows):.2f} | {med:.2f} "
+          f"| {statistics.median(r['bake'] for r in rows):.2f} |")
+    print(f"target: first preview within {TARGET_S:g} s of listening: "
+          f"{'met' if med <= TARGET_S else 'NOT met'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

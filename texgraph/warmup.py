@@ -1,0 +1,282 @@
+"""Ahead-of-use compilation of every texgraph kernel into numba's on-disk cache.
+
+numba compiles an ``@njit(cache=True)`` kernel on its first call with a new type signature
+and stores the machine code in its cache folder (``texgraph.kernels.cache_dir()``). Compiling
+all of texgraph's kernels takes about a minute on two cores; loading them from the cache
+takes about a second. ``warm_up()`` makes those first calls on purpose, on tiny (8 x 8)
+problems derived from the declarations, not from a list of names:
+
+* every registered node type (built-in or plugin), once with its defaults, once per other
+  choice of each enum param, once with each bool param flipped, and once animated when a
+  single float param makes the node time-dependent (e.g. ``speed``); an empty required
+  string param (an image ``source``) gets a small embedded PNG, 16-bit PNG and JPEG;
+* every bundled example, baked and rendered;
+* every geometry, light type, environment kind, shading model and tone map of the preview
+  renderer, in linear and sRGB output, plain and supersampled, with bump and normal maps.
+
+``texgraph warmup`` runs it (``make run`` and ``make test`` do, as set-up); ``jobs=2``
+splits the work over two processes, each compiling its share into the shared cache (numba
+writes cache files atomically, so concurrent writers are safe).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+SIZE = 8
+CHANNEL_FOR = {"float": "height", "color": "diffuse", "vector": "normal"}
+
+
+@dataclass(frozen=True)
+class Job:
+    """One small bake or render. ``label`` says what it covers (shown on failure)."""
+
+    label: str
+    graph: dict
+    render: bool = False
+    scene: dict | None = None
+    time: float = 0.0
+    output: str = "srgb8"
+    supersample: int = 1
+
+
+@dataclass
+class Report:
+    """What a warm-up did: seconds, jobs run, kernels compiled (cache misses) and loaded
+    (cache hits), kernels no job reached, and the jobs that failed (label: error)."""
+
+    seconds: float = 0.0
+    jobs: int = 0
+    compiled: set[str] = field(default_factory=set)
+    loaded: set[str] = field(default_factory=set)
+    unreached: set[str] = field(default_factory=set)
+    failures: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"seconds": round(self.seconds, 3), "jobs": self.jobs,
+                "compiled": sorted(self.compiled), "loaded": sorted(self.loaded),
+                "unreached": sorted(self.unreached), "failures": list(self.failures)}
+
+
+def _images() -> list[str]:
+    """Tiny embedded images in each decoder path: 8-bit RGBA PNG, 16-bit RGB PNG, JPEG."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    from .imagecodec import encode_data_uri
+
+    ramp = np.linspace(0.0, 1.0, 4 * 4 * 4, dtype=np.float32).reshape(4, 4, 4)
+    buf = io.BytesIO()
+    Image.fromarray((ramp[..., :3] * 255).astype(np.uint8)).save(buf, format="JPEG")
+    return [encode_data_uri(ramp, 8), encode_data_uri(ramp[..., :3], 16, srgb=False),
+            encode_data_uri(buf.getvalue())]
+
+
+def _param_variants(spec) -> Iterator[tuple[str, dict]]:
+    """(label, params) covering each enum choice and flipped bool, defaults first."""
+    yield "defaults", {}
+    for p in spec.params:
+        if p.kind == "enum":
+            for choice in p.choices:
+                if choice != p.default:
+                    yield f"{p.name}={choice}", {p.name: choice}
+        elif p.kind == "bool":
+            yield f"{p.name}={not p.default}", {p.name: not p.default}
+
+
+def _animating(spec, params: dict) -> dict | None:
+    """A single float param set to a value that makes the node time-dependent, if any."""
+    full = {p.name: p.default for p in spec.params} | params
+    for p in spec.params:
+        if p.kind == "float" and (p.min is None or p.min <= 0.5 <= (p.max or 1.0)):
+            if spec.time_dependent(full | {p.name: 0.5}):
+                return {p.name: 0.5}
+    return None
+
+
+def node_jobs(images: list[str] | None = None) -> list[Job]:
+    """Bakes covering every registered node type (see the module doc)."""
+    from . import nodes as _nodes  # noqa: F401  (registers the built-in node types)
+    from .spec import REGISTRY
+
+    images = _images() if images is None else images
+    jobs = []
+    for spec in REGISTRY.values():
+        required = [p.name for p in spec.params if p.kind == "string" and p.default == ""]
+        fills = [{name: uri for name in required} for uri in images] if required else [{}]
+        out = spec.outputs[0]
+        channel = CHANNEL_FOR[out.socket]
+        for label, params in _param_variants(spec):
+            for k, fill in enumerate(fills if label == "defaults" else fills[:1]):
+                node = {"type": spec.type, "params": params | fill}
+                graph = {"texgraph": 1, "nodes": {"n": node},
+                         "outputs": {channel: f"n.{out.name}"}}
+                tag = f"{spec.type} {label}" + (f" image {k}" if required else "")
+                jobs.append(Job(tag, graph))
+                anim = _animating(spec, params | fill)
+                if anim is not None:
+                    node = {"type": spec.type, "params": params | fill | anim}
+                    jobs.append(Job(f"{tag} animated", {**graph, "nodes": {"n": node}},
+                                    time=0.75))
+    return jobs
+
+
+def scene_jobs(images: list[str] | None = None) -> list[Job]:
+    """Renders covering the preview renderer's geometry, lights, environments, models,
+    tone maps, outputs, supersampling, bump (height) and normal channels."""
+    images = _images() if images is None else images
+    material = {"texgraph": 1, "nodes": {
+        "f": {"type": "fbm", "params": {"octaves": 2.0}},
+        "c": {"type": "constant", "params": {"value": 20.0, "color": [0.4, 0.4, 0.4]}}},
+        "outputs": {"diffuse": "f", "specular": "c.color", "shininess": "c.value",
+                    "height": "f", "reflectivity": "f", "emission": "f", "opacity": 0.9}}
+    bumpless = {**material, "outputs": {"diffuse": "f", "normal": [0.1, 0.0, 1.0]}}
+    jobs = []
+    for geometry in ("sphere", "plane", "cube", "torus", "sphere_grid"):
+        for output in ("srgb8", "linear"):
+            jobs.append(Job(f"render {geometry} {output}", material, True,
+                            {"geometry": geometry}, output=output))
+    lights = [{"type": "ambient"}, {"type": "directional"},
+              {"type": "point", "decay": "inverse-square"},
+              {"type": "spot", "penumbra": 5.0, "decay": "inverse-linear"}]
+    for model in ("phong", "blinn-phong"):
+        for tonemap in ("none", "reinhard", "aces-fitted"):
+            jobs.append(Job(f"render {model} {tonemap}", material, True,
+                            {"model": model, "tonemap": tonemap, "lights": lights}))
+    envs = [{"type": "sky"}, {"type": "latlong", "image": images[0]},
+            {"type": "cubemap", "image": _cross_uri()}]
+    for env in envs:
+        jobs.append(Job(f"render environment {env['type']}", material, True,
+                        {"environment": env}))
+    jobs.append(Job("render supersampled", material, True, None, supersample=2))
+    jobs.append(Job("render normal map", bumpless, True, {"bump_step": 0.01}))
+    return jobs
+
+
+def _cross_uri() -> str:
+    import numpy as np
+
+    from .imagecodec import encode_data_uri
+
+    return encode_data_uri(np.full((6, 8, 3), 0.5, np.float32))
+
+
+def example_jobs() -> list[Job]:
+    """The bundled examples, each baked and rendered."""
+    from .resources import example_graphs
+
+    jobs = []
+    for name, data in example_graphs().items():
+        jobs.append(Job(f"example {name} bake", data))
+        jobs.append(Job(f"example {name} render", data, True))
+    return jobs
+
+
+def all_jobs() -> list[Job]:
+    images = _images()
+    return example_jobs() + node_jobs(images) + scene_jobs(images)
+
+
+def run_job(job: Job, engine) -> None:
+    from . import api
+
+    graph = api.load(job.graph)
+    if job.render:
+        api.render(graph, job.scene, SIZE, SIZE, job.time, job.output,
+                   supersample=job.supersample, engine=engine)
+    else:
+        api.bake(graph, SIZE, SIZE, job.time, engine=engine)
+
+
+def cached_kernels() -> dict[str, Any]:
+    """``module.function`` -> dispatcher for every ``cache=True`` numba kernel of texgraph
+    (importing every kernel-holding module first)."""
+    import importlib
+    import pkgutil
+
+    from numba.core.registry import CPUDispatcher
+
+    import texgraph
+
+    out = {}
+    for info in pkgutil.walk_packages(texgraph.__path__, "texgraph."):
+        if info.name.split(".")[-1] in ("cli", "__main__"):
+            continue
+        module = importlib.import_module(info.name)
+        for name, obj in vars(module).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == module.__name__ \
+                    and type(obj._cache).__name__ != "NullCache":
+                out[f"{module.__name__.removeprefix('texgraph.')}.{name}"] = obj
+    return out
+
+
+def _kernel_stats() -> tuple[set[str], set[str], set[str]]:
+    """(compiled, loaded, reached) kernel names in this process so far. A kernel is reached
+    when it holds a signature here or has a cache index on disk: a helper called only from
+    other kernels is compiled into them, and a warm run never loads it by itself."""
+    compiled, loaded, reached = set(), set(), set()
+    for name, d in cached_kernels().items():
+        if sum(d.stats.cache_misses.values()):
+            compiled.add(name)
+        if sum(d.stats.cache_hits.values()):
+            loaded.add(name)
+        if d.signatures or os.path.exists(d._cache._cache_file._index_path):
+            reached.add(name)
+    return compiled, loaded, reached
+
+
+def _run_share(jobs: list[Job]) -> dict[str, Any]:
+    """Run ``jobs`` here; kernel statistics and failures as plain data (picklable)."""
+    from .engine import Engine
+
+    engine = Engine(cache_bytes=8 << 20)
+    failures = []
+    for job in jobs:
+        try:
+            run_job(job, engine)
+        except Exception as e:  # noqa: BLE001  (reported: a warm-up failure only costs speed)
+            failures.append(f"{job.label}: {type(e).__name__}: {e}")
+    compiled, loaded, reached = _kernel_stats()
+    return {"compiled": compiled, "loaded": loaded, "reached": reached, "failures": failures}
+
+
+def warm_up(jobs: int = 1, job_list: list[Job] | None = None) -> Report:
+    """Run every warm-up job (``all_jobs()``), in ``jobs`` processes when > 1."""
+    t0 = time.perf_counter()
+    work = all_jobs() if job_list is None else job_list
+    jobs = max(1, min(int(jobs), len(work) or 1))
+    if jobs == 1:
+        shares = [_run_share(work)]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # Interleaved so each process gets a mix of node, example and scene jobs.
+        parts = [work[k::jobs] for k in range(jobs)]
+        ctx = multiprocessing.get_context("spawn")  # no fork of a threaded numba process
+        with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+            shares = list(pool.map(_run_share, parts))
+    report = Report(jobs=len(work))
+    reached: set[str] = set()
+    for s in shares:
+        report.compiled |= s["compiled"]
+        report.loaded |= s["loaded"]
+        reached |= s["reached"]
+        report.failures += s["failures"]
+    report.unreached = set(cached_kernels()) - reached
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def default_jobs() -> int:
+    """Processes for ``texgraph warmup``: the cores, at most 2 (more only duplicates work:
+    most jobs share the noise kernels)."""
+    from .kernels.parallel import threads
+
+    return max(1, min(2, threads(), os.cpu_count() or 1))

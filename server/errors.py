@@ -66,9 +66,9 @@ def scene_problems(exc: ValueError) -> list[Problem]:
 
 
 def evaluation_problem(e: EvaluationError) -> Problem:
-    prefix = f"node {e.node!r} ({e.node_type}): "
-    text = str(e)
-    return Problem(e.node, None, text[len(prefix):] if text.startswith(prefix) else text)
+    """The node and, when the failure is attributed to one, the field (``params.source``,
+    ``inputs.t``, ``outputs.value``) with the message."""
+    return e.problem()
 
 
 class AsciiJSONResponse(JSONResponse):

@@ -79,12 +79,18 @@ class ChannelImage(BaseModel):
     scale: float | None = None
 
 
+_WARNINGS = ("the graph's warnings: set params or inputs that have no effect (their "
+             "active_if does not hold), naming node and field; the text is also in "
+             "stats.warnings")
+
+
 class BakeResponse(BaseModel):
     width: int
     height: int
     time: float
     channels: dict[str, ChannelImage]
     stats: dict[str, Any]
+    warnings: list[ProblemModel] = Field(description=_WARNINGS)
 
 
 class RenderResponse(BaseModel):
@@ -93,6 +99,7 @@ class RenderResponse(BaseModel):
     time: float
     image: str = Field(description="base64 8-bit sRGB RGBA PNG")
     stats: dict[str, Any]
+    warnings: list[ProblemModel] = Field(description=_WARNINGS)
 
 
 class ExampleInfo(BaseModel):

@@ -288,3 +288,64 @@ def test_intermediate_results_are_released_after_their_last_consumer():
     assert list(results) == ["n39"]
     alive = sum(r() is not None for r in refs)
     assert alive <= 2, alive  # the root (and at most one in flight), not all 40
+
+
+# --- evaluation errors name the node and, where it is theirs, the param or input -------------
+
+def test_evaluation_error_names_node_and_param():
+    g = graph({"tex": {"type": "image", "params": {"source": "missing.png"}}},
+              {"diffuse": "tex"})
+    with pytest.raises(texgraph.EvaluationError) as err:
+        texgraph.bake(g, 2, 2, engine=Engine())
+    e = err.value
+    assert (e.node, e.node_type, e.field) == ("tex", "image", "params.source")
+    assert str(e).startswith("node 'tex' (image): params.source: image source 'missing.png'")
+    assert e.problem().to_dict()["field"] == "params.source"
+    g = graph({"tex": {"type": "image"}}, {"diffuse": "tex"})  # no source at all
+    with pytest.raises(texgraph.EvaluationError, match=r"\(image\): params.source: the image "
+                                                       r"node needs a 'source'"):
+        texgraph.bake(g, 2, 2, engine=Engine())
+
+
+def test_evaluation_error_names_inputs_and_outputs_and_stays_plain_otherwise():
+    from texgraph.errors import FieldError
+
+    def fn(ctx, inputs, params):
+        if params["mode"] == "input":
+            raise FieldError("inputs.h", "h must be positive")
+        if params["mode"] == "plain":
+            raise ValueError("something else")
+        return {"v": np.zeros(ctx.n + 1, np.float32)}  # the wrong shape
+
+    name = "_test_fails"
+    register(NodeSpec(name, "test", "test", (InputSpec("h", "float", 0.0, "h"),),
+                      (OutputSpec("v", "float", "v"),),
+                      (ParamSpec("mode", "enum", "input", "m",
+                                 choices=("input", "plain", "shape")),), fn))
+    try:
+        for mode, field, text in (
+                ("input", "inputs.h", "node 'x' (_test_fails): inputs.h: h must be positive"),
+                ("plain", None, "node 'x' (_test_fails): something else"),
+                ("shape", "outputs.v", "node 'x' (_test_fails): outputs.v: shape (5,), "
+                                       "expected (4,)")):
+            g = graph({"x": {"type": name, "params": {"mode": mode}}}, {"height": "x"})
+            with pytest.raises(texgraph.EvaluationError) as err:
+                texgraph.bake(g, 2, 2, engine=Engine())
+            assert (err.value.node, err.value.field, str(err.value)) == ("x", field, text)
+    finally:
+        del REGISTRY[name]
+
+
+def test_a_failing_input_conversion_names_the_input(monkeypatch):
+    import texgraph.engine as engine_mod
+
+    def broken(value, src, dst):
+        raise ValueError(f"cannot convert {src} to {dst}")
+
+    monkeypatch.setattr(engine_mod, "convert", broken)  # conversions of linked inputs fail
+    g = graph({"u": {"type": "uv"}, "m": {"type": "math", "inputs": {"a": "u.u"}}},
+              {"height": "m"})
+    with pytest.raises(texgraph.EvaluationError) as err:
+        Engine().evaluate(g, grid_context(2, 2))
+    assert (err.value.node, err.value.field) == ("m", "inputs.a")
+    assert str(err.value) == "node 'm' (math): inputs.a: cannot convert float to float"

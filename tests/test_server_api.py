@@ -20,8 +20,8 @@ from fastapi.testclient import TestClient
 from PIL import Image
 
 from server import Settings, create_app
-from server.settings import ROOT
 from texgraph import api
+from texgraph.resources import data_dir
 from texgraph.schema import graph_json_schema
 from texgraph.spec import REGISTRY
 
@@ -151,7 +151,7 @@ def test_shipped_examples_served_valid_and_bake():
     (GET /api/examples/{name} declares it) and bakes through the API."""
     import jsonschema
 
-    files = sorted(p.stem for p in (ROOT / "examples").glob("*.json"))
+    files = sorted(p.stem for p in data_dir("examples").glob("*.json"))
     with TestClient(create_app(Settings(warmup=False))) as c:
         listed = [e["name"] for e in c.get("/api/examples").json()["examples"]]
         assert listed == files
@@ -261,6 +261,43 @@ def test_render_png_and_json(client):
     st = body["stats"]
     assert 0 < st["points_shaded"] <= 48 * 32
     assert {"nodes_evaluated", "nodes_cached", "queue_seconds"} <= set(st)
+
+
+INERT = {"texgraph": 1, "nodes": {"p": {"type": "perlin", "params": {"speed": 1}}},
+         "outputs": {"height": "p"}}
+INERT_TEXT = "node 'p': params.speed: speed = 1 has no effect unless dims is '4d' (dims is '3d')"
+
+
+@pytest.mark.parametrize("endpoint", ["/api/bake", "/api/render"])
+def test_graph_warnings_reach_the_client(client, endpoint):
+    """A set param without effect: named (node, field) in the JSON answer's warnings, as
+    text in stats.warnings, counted in X-Texgraph-Warnings (image answers too)."""
+    req = {"graph": INERT, "width": 16, "height": 16, "time": 1.0}
+    for _ in range(2):  # the second answer comes from the cache: still warned
+        r = client.post(endpoint, json={**req, "format": "json"})
+        assert r.status_code == 200
+        body = r.json()
+        assert body["warnings"] == [{"node": "p", "field": "params.speed", "text": INERT_TEXT,
+                                     "message": INERT_TEXT.split("params.speed: ", 1)[1]}]
+        assert body["stats"]["warnings"] == [INERT_TEXT]
+        assert r.headers["x-texgraph-warnings"] == "1"
+    fmt = {"format": "png", "channels": ["height"]} if endpoint == "/api/bake" else {}
+    r = client.post(endpoint, json={**req, **fmt})
+    assert r.status_code == 200 and r.headers["content-type"] == "image/png"
+    assert r.headers["x-texgraph-warnings"] == "1"
+    clean = {**INERT, "nodes": {"p": {"type": "perlin", "params": {"speed": 1, "dims": "4d"}}}}
+    r = client.post(endpoint, json={**req, "graph": clean, "format": "json"})
+    assert r.json()["warnings"] == [] and r.json()["stats"]["warnings"] == []
+    assert r.headers["x-texgraph-warnings"] == "0"
+
+
+def test_nodes_publish_when_params_have_an_effect(client):
+    listed = {n["type"]: n for n in client.get("/api/nodes").json()["nodes"]}
+    speed = next(p for p in listed["perlin"]["params"] if p["name"] == "speed")
+    assert speed["active_if"] == [{"param": "dims", "op": "==", "value": "4d"}]
+    for name, spec in REGISTRY.items():
+        for p, ps in zip(listed[name]["params"], spec.params, strict=True):
+            assert len(p.get("active_if", [])) == len(ps.active_if)
 
 
 def test_render_repeats_from_cache(client):
@@ -383,11 +420,12 @@ def test_invalid_graphs_are_422_naming_node_and_field(client, graph, node, field
             assert hit[0]["node"] in (None, "a", "b")
 
 
-def test_evaluation_error_names_the_node(client):
+def test_evaluation_error_names_the_node_and_param(client):
     r = client.post("/api/bake", json={"graph": image_graph(""), "width": 8, "height": 8})
     assert r.status_code == 422
     (p,) = problems(r)
-    assert p["node"] == "tex" and "source" in p["message"]
+    assert (p["node"], p["field"]) == ("tex", "params.source") and "source" in p["message"]
+    assert p["text"].startswith("node 'tex': params.source: the image node needs a 'source'")
 
 
 def test_invalid_scene_is_422_naming_the_scene_field(client):

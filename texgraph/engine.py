@@ -9,6 +9,7 @@ across frames. After a one-param edit, only the edited node and its downstream r
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import time as _time
@@ -21,7 +22,7 @@ from . import diagnostics
 from .cache import ResultCache
 from .channels import CHANNELS, LUMA
 from .context import EvalContext
-from .errors import EvaluationError, GraphError, Problem
+from .errors import EvaluationError, FieldError, GraphError, Problem
 from .graph import Graph, Link, Literal, Ref
 
 FLOAT_LIMIT = np.float32(1e30)
@@ -29,6 +30,11 @@ FLOAT_LIMIT = np.float32(1e30)
 
 @dataclass
 class EvalStats:
+    """What one evaluation did. ``warnings`` (text, no duplicates): the graph's warnings
+    (set params / inputs that have no effect, ``Graph.warnings``), then those raised while
+    evaluating (e.g. non-finite values replaced); a fully cached answer still has the
+    graph's."""
+
     nodes_evaluated: int = 0
     nodes_cached: int = 0
     node_times: dict[str, float] = field(default_factory=dict)
@@ -113,6 +119,24 @@ def cull(graph: Graph, roots: Iterable[str]) -> list[str]:
     return order
 
 
+@contextlib.contextmanager
+def blame(node_id: str, node_type: str, field: str):
+    """Turn a ValueError / TypeError raised inside into an EvaluationError naming the node
+    and ``field`` (e.g. a socket conversion failing on ``inputs.t``)."""
+    try:
+        yield
+    except GraphError:
+        raise
+    except (ValueError, TypeError) as e:
+        raise EvaluationError(node_id, node_type, str(e), field) from e
+
+
+def graph_warnings(graph: Graph, evaluation: Iterable[str] = ()) -> list[str]:
+    """The warnings of one evaluation: the graph's own (``Graph.warnings``, set values that
+    have no effect) as text, then those raised while evaluating; duplicates dropped."""
+    return list(dict.fromkeys([*(str(w) for w in graph.warnings), *evaluation]))
+
+
 class Engine:
     """Evaluates graphs with a shared, byte-bounded result cache (safe across threads)."""
 
@@ -166,6 +190,7 @@ class Engine:
         out = {ch: self.cache.get(k) for ch, k in keys.items()}
         if all(v is not None for v in out.values()):
             stats.nodes_cached = len(self._needed(graph, root_nodes))
+            stats.warnings = graph_warnings(graph)
             stats.seconds = _time.perf_counter() - t0
             return {ch: v["channel"] for ch, v in out.items()}, stats
         with diagnostics.collect() as warnings:
@@ -175,7 +200,7 @@ class Engine:
                 arr = self._channel(graph, ch, ref, results, ctx.n)
                 self.cache.put(keys[ch], {"channel": arr})
                 channels_out[ch] = arr
-        stats.warnings = warnings
+        stats.warnings = graph_warnings(graph, warnings)
         stats.seconds = _time.perf_counter() - t0
         return channels_out, stats
 
@@ -185,7 +210,7 @@ class Engine:
         stats = EvalStats()
         with diagnostics.collect() as warnings:
             results = self._run(graph, ctx, [node_id], stats)
-        stats.warnings = warnings
+        stats.warnings = graph_warnings(graph, warnings)
         return results[node_id], stats
 
     @staticmethod
@@ -251,43 +276,23 @@ class Engine:
         node = graph.nodes[nid]
         spec = node.spec
         t0 = _time.perf_counter()
-        inputs: dict[str, np.ndarray | None] = {}
-        diff_ctx = None
-        for ispec in spec.inputs:
-            ref = node.inputs.get(ispec.name)
-            if ispec.name in spec.differential_inputs and isinstance(ref, Link):
-                if diff_ctx is None:
-                    diff_ctx = ctx.differential_stack(float(node.params.get("step", 0.0)))
-                # Node hashes depend on the graph and the time only (not the context
-                # key), and the stacked context keeps the time: reuse this run's hashes.
-                sub = self._run(graph, diff_ctx, [ref.node], stats, hashes=hashes)
-                inputs[ispec.name] = self._input(graph, ref, ispec.socket, sub, diff_ctx.n)
-            elif ispec.name in spec.differential_inputs:
-                value = ref.value if isinstance(ref, Literal) else ispec.default
-                inputs[ispec.name] = literal_array(value, ispec.socket, 3 * ctx.n)
-            elif ref is None and ispec.default is None:
-                inputs[ispec.name] = None
-            else:
-                inputs[ispec.name] = self._input(graph, ref or Literal(ispec.default),
-                                                 ispec.socket, results, ctx.n)
-        for name, ref in node.inputs.items():  # stack entries (layers[k].input / .mask)
-            if name not in inputs:
-                socket = "float" if name.endswith(".mask") else "color"
-                inputs[name] = self._input(graph, ref, socket, results, ctx.n)
+        inputs = self._node_inputs(graph, nid, ctx, results, stats, hashes)
         with diagnostics.current_node(nid):
             try:
                 out = spec.fn(ctx, inputs, node.params)
             except (GraphError, EvaluationError):
                 raise
             except (ValueError, OSError) as e:
-                raise EvaluationError(nid, spec.type, str(e)) from e
+                field = e.field if isinstance(e, FieldError) else None
+                raise EvaluationError(nid, spec.type, str(e), field) from e
         checked: dict[str, np.ndarray] = {}
         for ospec in spec.outputs:
-            arr = out[ospec.name]
+            arr = out.get(ospec.name)
             want = (ctx.n,) if ospec.socket == "float" else (ctx.n, 3)
-            if arr.shape != want:
-                raise EvaluationError(nid, spec.type, f"output {ospec.name!r} has shape "
-                                      f"{arr.shape}, expected {want}")
+            if arr is None or arr.shape != want:
+                raise EvaluationError(nid, spec.type, "missing" if arr is None else
+                                      f"shape {arr.shape}, expected {want}",
+                                      f"outputs.{ospec.name}")
             arr = np.ascontiguousarray(arr, np.float64 if ospec.socket == "vector"
                                        else np.float32)
             arr, bad = sanitize(arr)
@@ -300,6 +305,44 @@ class Engine:
         stats.evaluated.append(nid)
         stats.node_times[nid] = stats.node_times.get(nid, 0.0) + _time.perf_counter() - t0
         return checked
+
+    def _node_inputs(self, graph: Graph, nid: str, ctx: EvalContext,
+                     results: dict[str, dict[str, np.ndarray]], stats: EvalStats,
+                     hashes: dict[str, str]) -> dict[str, np.ndarray | None]:
+        """The adapter's ``inputs``: each declared input converted to its socket (None for
+        an unconnected context-provided one), differential inputs on the stacked context,
+        then the stack entries. A conversion that fails raises an EvaluationError naming the
+        input (``inputs.t``, ``params.layers[0].input``)."""
+        node = graph.nodes[nid]
+        spec = node.spec
+        inputs: dict[str, np.ndarray | None] = {}
+        diff_ctx = None
+        for ispec in spec.inputs:
+            ref = node.inputs.get(ispec.name)
+            diff = ispec.name in spec.differential_inputs
+            if diff and isinstance(ref, Link):
+                if diff_ctx is None:
+                    diff_ctx = ctx.differential_stack(float(node.params.get("step", 0.0)))
+                # Node hashes depend on the graph and the time only (not the context
+                # key), and the stacked context keeps the time: reuse this run's hashes.
+                source = self._run(graph, diff_ctx, [ref.node], stats, hashes=hashes)
+                n = diff_ctx.n
+            elif diff:
+                value = ref.value if isinstance(ref, Literal) else ispec.default
+                ref, source, n = Literal(value), {}, 3 * ctx.n
+            elif ref is None and ispec.default is None:
+                inputs[ispec.name] = None
+                continue
+            else:
+                ref, source, n = ref or Literal(ispec.default), results, ctx.n
+            with blame(nid, spec.type, f"inputs.{ispec.name}"):
+                inputs[ispec.name] = self._input(graph, ref, ispec.socket, source, n)
+        for name, ref in node.inputs.items():  # stack entries (layers[k].input / .mask)
+            if name not in inputs:
+                socket = "float" if name.endswith(".mask") else "color"
+                with blame(nid, spec.type, f"params.{name}"):
+                    inputs[name] = self._input(graph, ref, socket, results, ctx.n)
+        return inputs
 
     @staticmethod
     def _input(graph: Graph, ref: Ref, socket: str, results, n: int) -> np.ndarray:

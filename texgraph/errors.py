@@ -40,8 +40,26 @@ class GraphError(ValueError):
 
 
 class EvaluationError(RuntimeError):
-    """A node failed while evaluating. Names the node id and its type."""
+    """A node failed while evaluating. Names the node id, its type and, where the failure
+    can be attributed to one, the param, input or output (``field``: ``params.source``,
+    ``inputs.height``, ``outputs.value``), as ``node 'x' (image): params.source: ...``.
+    ``message`` is what went wrong, without the location."""
 
-    def __init__(self, node: str, node_type: str, message: str):
-        self.node, self.node_type = node, node_type
-        super().__init__(f"node {node!r} ({node_type}): {message}")
+    def __init__(self, node: str, node_type: str, message: str, field: str | None = None):
+        self.node, self.node_type, self.field, self.message = node, node_type, field, message
+        where = f"node {node!r} ({node_type}): " + (f"{field}: " if field else "")
+        super().__init__(where + message)
+
+    def problem(self) -> Problem:
+        """The failure as a Problem (node, field, message)."""
+        return Problem(self.node, self.field, self.message)
+
+
+class FieldError(ValueError):
+    """Raised by a node adapter for a failure caused by one of its params or inputs:
+    ``field`` names it (``params.source``, ``inputs.height``); the engine passes it on in
+    the EvaluationError it raises."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(message)

@@ -6,7 +6,8 @@ A graph file is JSON (see docs/format.md)::
      "outputs": {channel: link-or-literal}}
 
 ``load`` turns a path, JSON text or dict into a validated ``Graph`` or raises ``GraphError``
-listing every problem, each naming the node id and the param/input it is about.
+listing every problem, each naming the node id and the param/input it is about. A graph that
+loads may still carry ``warnings``: set values that have no effect (texgraph.conditions).
 Links are ``"id"`` (the node's first output) or ``"id.output"``.
 """
 
@@ -16,7 +17,6 @@ import difflib
 import functools
 import hashlib
 import json
-import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -25,8 +25,11 @@ from typing import Any
 
 from . import nodes as _nodes  # noqa: F401  (registers every node type)
 from .channels import CHANNELS
+from .conditions import node_warnings
 from .errors import GraphError, Problem
 from .imageio import write_atomic
+from .jsondata import nonfinite as _nonfinite
+from .jsondata import parse_json
 from .spec import REGISTRY, NodeSpec
 from .values import check_literal, check_param, describe, finite_number
 
@@ -79,12 +82,16 @@ class Node:
 
 @dataclass
 class Graph:
+    """A validated graph. ``warnings``: Problems that do not stop it loading, one per set
+    param or input that has no effect (its ``active_if`` does not hold), in node order."""
+
     name: str
     nodes: dict[str, Node]
     outputs: dict[str, Ref]
     base_dir: Path | None = None
     description: str = ""
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
+    warnings: list[Problem] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """The graph as texgraph/1 plain data (as written by the user, not defaults-filled)."""
@@ -102,31 +109,6 @@ def write_text_atomic(path: Path, text: str) -> None:
     """Write UTF-8 text atomically (imageio.write_atomic), creating the folder if needed."""
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, text.encode("utf-8"))
-
-
-def parse_json(text: str | bytes) -> Any:
-    """JSON with duplicate keys rejected (naming the key) and NaN/Infinity refused."""
-
-    def pairs(items):
-        seen: dict[str, Any] = {}
-        for k, v in items:
-            if k in seen:
-                raise GraphError(Problem(None, None, f"duplicate key {k!r} in a JSON object"))
-            seen[k] = v
-        return seen
-
-    def bad_constant(name):
-        raise GraphError(Problem(None, None, f"{name} is not allowed (numbers must be finite)"))
-
-    try:
-        return json.loads(text, object_pairs_hook=pairs, parse_constant=bad_constant)
-    except json.JSONDecodeError as e:
-        raise GraphError(Problem(None, None, f"malformed JSON: {e.msg} at line {e.lineno} "
-                                             f"column {e.colno}")) from None
-    except RecursionError:
-        raise GraphError(Problem(None, None, "JSON is nested too deeply")) from None
-    except UnicodeDecodeError as e:
-        raise GraphError(Problem(None, None, f"graph text is not valid UTF-8: {e}")) from None
 
 
 def load(source: str | os.PathLike | dict, *, base_dir: str | os.PathLike | None = None,
@@ -151,25 +133,6 @@ def load(source: str | os.PathLike | dict, *, base_dir: str | os.PathLike | None
         if base_dir is None:
             base_dir = path.resolve().parent
     return validate(data, base_dir=Path(base_dir) if base_dir else None, max_nodes=max_nodes)
-
-
-def _nonfinite(data: Any) -> list[Problem]:
-    """NaN / Infinity anywhere in plain data, each named by node and field. Iterative."""
-    problems = []
-    stack: list[tuple[Any, tuple]] = [(data, ())]
-    while stack:
-        value, path = stack.pop()
-        if isinstance(value, float) and not math.isfinite(value):
-            node = path[1] if len(path) > 1 and path[0] == "nodes" else None
-            rest = path[2:] if node is not None else path
-            fld = ".".join(f"[{p}]" if isinstance(p, int) else str(p) for p in rest)
-            problems.append(Problem(node, fld.replace(".[", "[") or None,
-                                    f"{value} is not allowed (numbers must be finite)"))
-        elif isinstance(value, dict):
-            stack.extend((v, (*path, k)) for k, v in value.items())
-        elif isinstance(value, (list, tuple)):
-            stack.extend((v, (*path, k)) for k, v in enumerate(value))
-    return problems
 
 
 def _suggest(word: str, options) -> str:
@@ -358,7 +321,8 @@ def find_cycle(deps: dict[str, list[str]]) -> list[str] | None:
 
 
 def validate(data: Any, *, base_dir: Path | None = None, max_nodes: int = MAX_NODES) -> Graph:
-    """Check texgraph/1 plain data; raise GraphError listing every problem found."""
+    """Check texgraph/1 plain data; raise GraphError listing every problem found. The
+    Graph's ``warnings`` list what loads but has no effect."""
     problems: list[Problem] = []
     if not isinstance(data, dict):
         raise GraphError(Problem(None, None,
@@ -418,4 +382,5 @@ def validate(data: Any, *, base_dir: Path | None = None, max_nodes: int = MAX_NO
             problems.append(Problem(cycle[0], "inputs", "cycle: " + " -> ".join(cycle)))
     if problems:
         raise GraphError(problems)
-    return Graph(name, nodes, outputs, base_dir, data.get("description", ""), data)
+    warnings = [w for node in nodes.values() for w in node_warnings(node)]
+    return Graph(name, nodes, outputs, base_dir, data.get("description", ""), data, warnings)

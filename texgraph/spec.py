@@ -16,8 +16,10 @@ node reference, the web controls) is generated from these declarations.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
+
+from . import conditions
 
 SOCKETS = ("float", "color", "vector")
 PARAM_KINDS = ("float", "int", "bool", "enum", "color", "vector", "seed", "stops", "string",
@@ -30,7 +32,9 @@ class ParamSpec:
 
     ``min``/``max`` bound numbers (inclusive); ``choices`` list enum values; ``unit`` is free
     text shown to users ("uv", "degrees", "1/unit", "octaves"...). ``soft_max`` is the top of a
-    UI slider where the hard ``max`` is much larger.
+    UI slider where the hard ``max`` is much larger. ``active_if``: conditions
+    ``(other_param, op, value)`` on the node's other params, all of which must hold for this
+    param to have any effect (texgraph.conditions; checked by ``register``).
     """
 
     name: str
@@ -42,6 +46,7 @@ class ParamSpec:
     soft_max: float | None = None
     unit: str = ""
     choices: tuple[str, ...] = ()
+    active_if: tuple[tuple[str, str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in PARAM_KINDS:
@@ -59,21 +64,29 @@ class ParamSpec:
             d["unit"] = self.unit
         if self.choices:
             d["choices"] = list(self.choices)
+        if self.active_if:
+            d["active_if"] = conditions.describe(self.active_if)
         return d
 
 
 @dataclass(frozen=True)
 class InputSpec:
     """A per-sample field input. ``default`` is the literal used when unconnected
-    (a float, or an RGB/vector triple), or None for "context-provided" (see module doc)."""
+    (a float, or an RGB/vector triple), or None for "context-provided" (see module doc).
+    ``active_if``: as for ``ParamSpec``, conditions on the node's params for the input to
+    have any effect."""
 
     name: str
     socket: str
     default: Any
     doc: str
+    active_if: tuple[tuple[str, str, Any], ...] = ()
 
     def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "type": self.socket, "default": self.default, "doc": self.doc}
+        d = {"name": self.name, "type": self.socket, "default": self.default, "doc": self.doc}
+        if self.active_if:
+            d["active_if"] = conditions.describe(self.active_if)
+        return d
 
 
 @dataclass(frozen=True)
@@ -129,11 +142,21 @@ class NodeSpec:
                 "params": [p.describe() for p in self.params]}
 
 
+def when(specs: tuple[ParamSpec, ...], *conds: tuple[str, str, Any], only=None, skip=()
+         ) -> tuple[ParamSpec, ...]:
+    """``specs`` with ``conds`` added to the ``active_if`` of each param named in ``only``
+    (all when None) and not in ``skip``: shared param declarations made conditional."""
+    return tuple(replace(p, active_if=p.active_if + conds)
+                 if (only is None or p.name in only) and p.name not in skip else p
+                 for p in specs)
+
+
 REGISTRY: dict[str, NodeSpec] = {}
 
 
 def register(spec: NodeSpec) -> NodeSpec:
-    """Add a node type; refuses duplicate type names and malformed declarations."""
+    """Add a node type; refuses duplicate type names and malformed declarations (among them
+    an ``active_if`` naming a param the node lacks, or an unknown op)."""
     if spec.type in REGISTRY:
         raise ValueError(f"node type {spec.type!r} is already registered")
     if not spec.outputs:
@@ -147,5 +170,9 @@ def register(spec: NodeSpec) -> NodeSpec:
     for d in spec.differential_inputs:
         if spec.input(d) is None:
             raise ValueError(f"node type {spec.type!r}: differential input {d!r} not declared")
+    by_name = {p.name: p for p in spec.params}
+    for x in spec.params + spec.inputs:
+        if x.active_if:
+            conditions.check(spec.type, x.name, x.active_if, by_name)
     REGISTRY[spec.type] = spec
     return spec

@@ -11,6 +11,7 @@ sys.path.insert(0, str(ROOT))
 
 from texgraph import nodes as _nodes  # noqa: E402,F401
 from texgraph.channels import CHANNELS  # noqa: E402
+from texgraph.conditions import texts  # noqa: E402
 from texgraph.spec import REGISTRY  # noqa: E402
 
 
@@ -20,11 +21,18 @@ def _fmt(v) -> str:
     return f"`{v!r}`".replace("|", "\\|")
 
 
+def _doc(x) -> str:
+    """The doc of a param or input, plus when it has an effect (its ``active_if``)."""
+    return x.doc + (f" *Only when {texts(x.active_if)}.*" if x.active_if else "")
+
+
 def node_reference() -> str:
     lines = ["# Node reference", "",
              "Generated from the node registry by `tools/gen_docs.py`; do not edit by hand.",
              "Sockets: `float` (N,), `color` (linear RGB), `vector` (3-D, float64). An input",
-             "is a link (`\"id\"` or `\"id.output\"`) or a literal of its type.", ""]
+             "is a link (`\"id\"` or `\"id.output\"`) or a literal of its type. \"Only when\"",
+             "names the conditions on the node's other params without which a param or input",
+             "has no effect (a graph that sets it anyway loads with a warning).", ""]
     by_cat: dict[str, list] = {}
     for spec in REGISTRY.values():
         if not spec.type.startswith("_"):
@@ -42,7 +50,7 @@ def node_reference() -> str:
             if spec.inputs:
                 lines += ["| input | type | default | doc |", "|---|---|---|---|"]
                 lines += [f"| `{i.name}` | {i.socket} | "
-                          f"{'context' if i.default is None else _fmt(i.default)} | {i.doc} |"
+                          f"{'context' if i.default is None else _fmt(i.default)} | {_doc(i)} |"
                           for i in spec.inputs]
                 lines.append("")
             lines += ["| output | type | doc |", "|---|---|---|"]
@@ -55,7 +63,7 @@ def node_reference() -> str:
                     rng = ", ".join(p.choices) if p.choices else (
                         f"{p.min:g} .. {p.max:g}" if p.min is not None else "")
                     lines.append(f"| `{p.name}` | {p.kind} | {_fmt(p.default)} | {rng} | "
-                                 f"{p.unit} | {p.doc} |")
+                                 f"{p.unit} | {_doc(p)} |")
                 lines.append("")
     lines += ["## Material channels", "", "| channel | type | default | range | doc |",
               "|---|---|---|---|---|"]

@@ -2,7 +2,7 @@
 // Every change re-renders (debounced; the latest request wins and older ones are aborted).
 
 import { ApiError, Latest, debounce, getJSON, postJSON } from "./api.js";
-import { buildNodes, showProblems } from "./controls.js";
+import { buildNodes, failingConditions, showProblems } from "./controls.js";
 import { sceneJSON, sceneState } from "./scene.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -17,6 +17,7 @@ const state = {
   time: 0,
   playing: false,
   problems: { render: [], bake: [] },
+  warnings: { render: [], bake: [] }, // the graph's: set values that have no effect
 };
 const renderReq = new Latest();
 const bakeReq = new Latest();
@@ -80,8 +81,14 @@ function setGraph(graph, name, { keepText = false } = {}) {
 
 function isAnimated(graph) {
   const nodes = graph && graph.nodes && typeof graph.nodes === "object" ? graph.nodes : {};
+  const active = (n, k) => {  // a speed whose active_if fails (perlin not 4d) animates nothing
+    const spec = state.registry.get(n.type);
+    const decl = spec && spec.params.find((p) => p.name === k);
+    return !decl || failingConditions(decl.active_if, n.params || {}, spec).length === 0;
+  };
   return Object.values(nodes).some((n) => n && (n.type === "time" ||
-    Object.entries(n.params || {}).some(([k, v]) => /speed|evolution|velocity/.test(k) && v)));
+    Object.entries(n.params || {}).some(([k, v]) => /speed|evolution|velocity/.test(k) && v &&
+                                        active(n, k))));
 }
 
 function setParam(nodeId, name, value) {
@@ -169,9 +176,11 @@ async function renderPreview() {
   if (res.ok) {
     $("#preview").src = `data:image/png;base64,${res.value.image}`;
     state.problems.render = [];
+    state.warnings.render = res.value.warnings || [];
     showStats(res.value.stats, performance.now() - t0);
   } else {
     state.problems.render = problemsOf(res.error);
+    state.warnings.render = [];
   }
   showAllProblems();
 }
@@ -187,6 +196,7 @@ async function bakeThumbs() {
   const box = $("#thumbs");
   if (res.ok) {
     state.problems.bake = [];
+    state.warnings.bake = res.value.warnings || [];
     box.replaceChildren(...Object.entries(res.value.channels).map(([name, ch]) => {
       const fig = document.createElement("figure");
       fig.className = "thumb";
@@ -203,6 +213,7 @@ async function bakeThumbs() {
     }));
   } else {
     state.problems.bake = problemsOf(res.error);
+    state.warnings.bake = [];
   }
   showAllProblems();
 }
@@ -224,16 +235,20 @@ function problemsOf(err) {
   return [{ node: null, text: `request failed: ${err.message}` }];
 }
 
-function showAllProblems() {
+function unique(list) {
   const seen = new Set();
-  const all = [...state.problems.render, ...state.problems.bake]
-    .filter((p) => {
-      const key = p.text || p.message;
-      if (seen.has(key)) return false;
-      seen.add(key);
-      return true;
-    });
-  const rest = showProblems($("#nodes"), all);
+  return list.filter((p) => {
+    const key = p.text || p.message;
+    if (seen.has(key)) return false;
+    seen.add(key);
+    return true;
+  });
+}
+
+function showAllProblems() {
+  const all = unique([...state.problems.render, ...state.problems.bake]);
+  const warnings = unique([...state.warnings.render, ...state.warnings.bake]);
+  const rest = showProblems($("#nodes"), all, warnings);
   showGlobal(rest);
 }
 

@@ -1,6 +1,9 @@
 // Node cards with controls generated from the registry (GET /api/nodes):
 // sliders for ranged numbers (soft_max when present), colour pickers (linear <-> sRGB),
 // selects for enums, seed fields, colour-ramp stops and layer stacks.
+// A param or input whose declared `active_if` conditions (all of [{param, op, value}] must
+// hold) do not hold for the node's current params has no effect: it is dimmed (still
+// editable) with a tooltip naming what it depends on.
 
 import { hexToLinear, isHdr, linearToHex, stopsGradient } from "./color.js";
 
@@ -244,6 +247,51 @@ function paramControl(p, value, set, ctx) {
   }
 }
 
+const OPS = {
+  "==": (a, b) => a === b, "!=": (a, b) => a !== b, ">": (a, b) => a > b,
+  ">=": (a, b) => a >= b, "<": (a, b) => a < b, "<=": (a, b) => a <= b,
+  in: (a, b) => Array.isArray(b) && b.includes(a),
+};
+const WORDS = { "==": "is", "!=": "is not", in: "is one of" };
+
+function show(v) {
+  return typeof v === "string" ? `'${v}'` : JSON.stringify(v);
+}
+
+/** "dims is '4d'", "octaves > 1" (as texgraph.conditions words them). */
+export function conditionText(c) {
+  const value = c.op === "in" && Array.isArray(c.value) ? c.value.map(show).join(", ")
+    : show(c.value);
+  return `${c.param} ${WORDS[c.op] || c.op} ${value}`;
+}
+
+/** The conditions of `conds` that fail for `params` (missing params take their default). */
+export function failingConditions(conds, params, spec) {
+  return (conds || []).filter((c) => {
+    const decl = spec.params.find((p) => p.name === c.param);
+    const value = c.param in params ? params[c.param] : decl && decl.default;
+    const op = OPS[c.op];
+    return op ? !op(value, c.value) : false; // an op this page does not know: never dims
+  });
+}
+
+/** Dim the rows and chips of `card` whose active_if fails for the node's current params. */
+function markInactive(card, spec, node) {
+  const params = (node && typeof node.params === "object" && node.params) || {};
+  const mark = (elem, decl) => {
+    if (!elem || !decl.active_if) return;
+    const bad = failingConditions(decl.active_if, params, spec);
+    elem.classList.toggle("inactive", bad.length > 0);
+    const now = bad.map((c) => `${c.param} is ${show(c.param in params ? params[c.param]
+      : (spec.params.find((p) => p.name === c.param) || {}).default)}`);
+    const tip = `no effect unless ${decl.active_if.map(conditionText).join(" and ")}`;
+    if (bad.length) elem.title = `${tip} (${[...new Set(now)].join(", ")})`;
+    else elem.removeAttribute("title");
+  };
+  for (const p of spec.params) mark(card.querySelector(`.param[data-param="${CSS.escape(p.name)}"]`), p);
+  for (const i of spec.inputs) mark(card.querySelector(`.chip[data-input="${CSS.escape(i.name)}"]`), i);
+}
+
 /**
  * Fill `container` with one card per node. `onParam(nodeId, name, value)` is called on
  * every edit; `onJump(nodeId)` when a link chip is clicked.
@@ -271,45 +319,52 @@ export function buildNodes(container, graph, registry, { onParam, onJump, blendM
     for (const p of spec ? spec.params : []) {
       const value = p.name in params ? params[p.name] : p.default;
       const row = el("div", { class: "param", "data-param": p.name });
-      row.append(el("label", { text: p.name, title: p.doc + (p.unit ? ` [${p.unit}]` : "") }));
-      const set = (v) => onParam(id, p.name, v);
+      const depends = p.active_if ? `\nonly has an effect when ${p.active_if.map(conditionText).join(" and ")}` : "";
+      row.append(el("label", { text: p.name, title: p.doc + (p.unit ? ` [${p.unit}]` : "") + depends }));
+      const set = (v) => { onParam(id, p.name, v); markInactive(card, spec, node); };
       row.append(el("div", { class: "ctl" }, ...paramControl(p, value, set, { blendModes })));
       (ADVANCED.has(p.name) && !(p.name in params) ? more : card).append(row);
     }
     if (more.childElementCount > 1) card.append(more);
     card.append(el("div", { class: "node-errors" }));
+    if (spec) markInactive(card, spec, node);
     return card;
   });
   container.replaceChildren(...cards);
   return cards.length;
 }
 
-/** Show problems next to the node and field they name; returns the ones shown nowhere. */
-export function showProblems(container, problems) {
-  for (const c of container.querySelectorAll(".node.error, .param.error, .chip.error")) {
-    c.classList.remove("error");
+/**
+ * Show problems (errors) and warnings next to the node and field they name; returns the ones
+ * shown nowhere. Warnings (set values that have no effect) are styled apart from errors.
+ */
+export function showProblems(container, problems, warnings = []) {
+  for (const c of container.querySelectorAll(".node.error, .param.error, .chip.error, .param.warn, .chip.warn")) {
+    c.classList.remove("error", "warn");
   }
   for (const m of container.querySelectorAll(".msg")) m.remove();
   const rest = [];
-  for (const p of problems) {
+  const place = (p, cls) => {
     const card = p.node != null ? container.querySelector(`.node[data-node="${CSS.escape(p.node)}"]`) : null;
-    if (!card) { rest.push(p); continue; }
-    card.classList.add("error");
+    if (!card) { rest.push(p); return; }
+    if (cls === "error") card.classList.add("error");
     const field = p.field || "";
     const param = field.startsWith("params.") ? field.slice(7).split(/[.[]/)[0] : null;
     const row = param && card.querySelector(`.param[data-param="${CSS.escape(param)}"]`);
-    const msg = el("span", { class: "msg", text: p.text || p.message });
+    const msg = el("span", { class: `msg ${cls}`, text: p.text || p.message });
     if (row) {
       const folded = row.closest("details");
       if (folded) folded.open = true;
-      row.classList.add("error");
+      row.classList.add(cls);
       row.append(msg);
     } else {
       const input = field.startsWith("inputs.") && card.querySelector(
         `.chip[data-input="${CSS.escape(field.slice(7))}"]`);
-      if (input) input.classList.add("error");
+      if (input) input.classList.add(cls);
       card.querySelector(".node-errors").append(msg);
     }
-  }
+  };
+  for (const p of problems) place(p, "error");
+  for (const w of warnings) place(w, "warn");
   return rest;
 }

@@ -11,6 +11,7 @@ from typing import Any
 from fastapi.responses import Response
 
 from texgraph.engine import EvalStats
+from texgraph.errors import Problem
 
 from ..encode import dumps
 from ..images import check_source, graph_sources
@@ -87,13 +88,21 @@ _STAT_HEADERS = (("X-Texgraph-Nodes-Evaluated", "nodes_evaluated"),
 
 
 def stats_headers(info: dict) -> dict[str, str]:
-    """The X-Texgraph-* headers of the stats the answer has (points_shaded: renders)."""
-    return {header: str(info[key]) for header, key in _STAT_HEADERS if key in info}
+    """The X-Texgraph-* headers of the stats the answer has (points_shaded: renders), and
+    X-Texgraph-Warnings, how many warnings ``stats.warnings`` holds (0 included), so that
+    image answers tell too (the JSON answer lists them)."""
+    headers = {header: str(info[key]) for header, key in _STAT_HEADERS if key in info}
+    headers["X-Texgraph-Warnings"] = str(len(info.get("warnings") or ()))
+    return headers
 
 
-def json_answer(req: Any, key: str, value: Any, info: dict, headers: dict[str, str]
-                ) -> Response:
-    """``{width, height, time, <key>: value, stats}`` as compact ASCII JSON."""
+def json_answer(req: Any, key: str, value: Any, info: dict, headers: dict[str, str],
+                warnings: list[Problem]) -> Response:
+    """``{width, height, time, <key>: value, stats, warnings}`` as compact ASCII JSON;
+    ``warnings`` are the graph's (set params / inputs that have no effect) as problems
+    naming node and field, for editors to show in place (their text is in stats.warnings
+    too)."""
     return Response(dumps({"width": req.width, "height": req.height, "time": req.time,
-                           key: value, "stats": info}),
+                           key: value, "stats": info,
+                           "warnings": [w.to_dict() for w in warnings]}),
                     media_type="application/json", headers=headers)

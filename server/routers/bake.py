@@ -59,4 +59,4 @@ def bake(request: Request, body: bytes = Depends(read_body)) -> Response:
                                                                **entry_headers(entry)})
     if req.format == "npy":
         return Response(payload, media_type="application/x-npy", headers=headers)
-    return json_answer(req, "channels", payload, info, headers)
+    return json_answer(req, "channels", payload, info, headers, graph.warnings)

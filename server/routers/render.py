@@ -55,4 +55,5 @@ def render(request: Request, body: bytes = Depends(read_body)) -> Response:
     headers = stats_headers(info)
     if req.format == "png":
         return Response(png, media_type="image/png", headers=headers)
-    return json_answer(req, "image", base64.b64encode(png).decode("ascii"), info, headers)
+    return json_answer(req, "image", base64.b64encode(png).decode("ascii"), info, headers,
+                       graph.warnings)

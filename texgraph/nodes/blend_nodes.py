@@ -52,7 +52,9 @@ register(NodeSpec(
     ),
     outputs=(OutputSpec("color", "color", "The blended colour (linear RGB)."),),
     params=(
-        ParamSpec("mode", "enum", "normal", _MODE_PARAM_DOC, choices=BLEND_MODES),
+        # opacity 0 returns the base bit-exactly (kernels/blend.py), whatever the mode
+        ParamSpec("mode", "enum", "normal", _MODE_PARAM_DOC, choices=BLEND_MODES,
+                  active_if=(("opacity", ">", 0.0),)),
         ParamSpec("opacity", "float", 1.0,
                   "Layer opacity: 0 keeps the base, 1 applies the blend fully.",
                   min=0.0, max=1.0),

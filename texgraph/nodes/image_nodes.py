@@ -8,12 +8,16 @@ tiled image is filtered for its tiled size.
 
 Tangent space (for both normal nodes): +x along +u, +y along +v, +z out of the surface;
 (0, 0, 1) is the unperturbed normal.
+
+Failures name their field: an image that cannot be loaded is ``params.source``, a height
+field of the wrong shape ``inputs.height`` (``errors.FieldError``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..errors import FieldError
 from ..imageio import ImageError, file_identity, load_image, resolve_path
 from ..kernels.sample import FILTERS, WRAPS, sample
 from ..spec import InputSpec as I
@@ -33,9 +37,12 @@ def _uv_matrix(params) -> np.ndarray:
 def _image(ctx, inputs, params):
     source = params["source"]
     if not source:
-        raise ImageError("the image node needs a 'source': a data:image/png;base64,... URI or "
-                         "a path relative to the graph's folder")
-    img = load_image(source, params["colorspace"])
+        raise FieldError("params.source", "the image node needs a 'source': a "
+                         "data:image/png;base64,... URI or a path relative to the graph's folder")
+    try:
+        img = load_image(source, params["colorspace"])
+    except ImageError as e:  # a bad, missing or refused file: the source's fault
+        raise FieldError("params.source", str(e)) from e
     uv = ctx.uv if inputs.get("uv") is None else np.asarray(inputs["uv"], np.float64)[:, :2]
     m = _uv_matrix(params)
     uvt = uv @ m.T + np.array([params["offset_u"], params["offset_v"]])
@@ -89,9 +96,12 @@ register(NodeSpec(
        soft_max=1.0, unit="image widths"),
      P("offset_v", "float", 0.0, "shift along v after scale and rotation", -1e6, 1e6,
        soft_max=1.0, unit="image heights"),
+     # the border value is read only where clip leaves [0, 1] (or for a non-finite uv, which
+     # the validated params and the engine's +-1e30 input clamp never produce)
      P("default_color", "color", (0.0, 0.0, 0.0), "colour outside [0, 1] with wrap clip",
-       0.0, 1e30, soft_max=1.0),
-     P("default_alpha", "float", 0.0, "alpha outside [0, 1] with wrap clip", 0.0, 1.0)),
+       0.0, 1e30, soft_max=1.0, active_if=(("wrap", "==", "clip"),)),
+     P("default_alpha", "float", 0.0, "alpha outside [0, 1] with wrap clip", 0.0, 1.0,
+       active_if=(("wrap", "==", "clip"),))),
     _image, cache_token=_file_token))
 
 
@@ -124,7 +134,7 @@ register(NodeSpec(
     (P("strength", "float", 1.0, "scale of the x and y components (0 = flat)", 0.0, 100.0,
        soft_max=4.0),
      P("convention", "enum", "opengl", "green channel: opengl (+y up) or directx (+y down)",
-       choices=("opengl", "directx"))),
+       choices=("opengl", "directx"), active_if=(("strength", "!=", 0.0),))),
     _normal_map))
 
 
@@ -132,7 +142,7 @@ def _height_to_normal(ctx, inputs, params):
     h = np.asarray(inputs["height"], np.float64)
     n = ctx.n
     if h.shape != (3 * n,):
-        raise ValueError(f"height_to_normal expects the stacked (3N,) height, got {h.shape}")
+        raise FieldError("inputs.height", f"expected the stacked (3N,) height, got {h.shape}")
     s = ctx.differential_step(params["step"])
     k = params["strength"] / s
     out = np.empty((n, 3))
@@ -152,5 +162,5 @@ register(NodeSpec(
     (O("normal", "vector", "unit tangent-space normal"),),
     (P("strength", "float", 1.0, "multiplies the slope", -100.0, 100.0, soft_max=10.0),
      P("step", "float", 0.0, "difference step in uv; 0 = the sample footprint", 0.0, 1.0,
-       soft_max=0.05, unit="uv")),
+       soft_max=0.05, unit="uv", active_if=(("strength", "!=", 0.0),))),
     _height_to_normal, differential_inputs=("height",)))

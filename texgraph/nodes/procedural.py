@@ -21,6 +21,11 @@ Shared conventions
   the phase taken as linear across it, plus the turbulence's phase spread
   (kernels/pattern.py ``marble``). ``off`` point-samples. With a connected ``p`` the footprint
   is still the context's (p is assumed to vary like ctx.p at that scale).
+* ``active_if`` (texgraph.conditions): perlin's speed needs dims 4d; a fractal node's
+  params need octaves > 0 (else the value is 0), gain and feedback octaves > 1 (octave 0 has
+  amplitude 1, no feedback). Not marked: lacunarity at octaves <= 1 (octave 0's footprint
+  fade counts lacunarity steps: it acts unless antialias is off, an "or"), wood's seed and
+  speed (used by the distortion fBm or the grain, another "or").
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ from ..kernels import pattern as kp
 from ..kernels.lowlevel import readonly as ro
 from ..kernels.parallel import run
 from ..spec import InputSpec as I
-from ..spec import NodeSpec, register
+from ..spec import NodeSpec, register, when
 from ..spec import OutputSpec as O
 from ..spec import ParamSpec as P
 from ..values import SEED_MAX
@@ -152,7 +157,7 @@ register(NodeSpec(
     (O("value", "float", "noise value, about [-1, 1]"),),
     (P("dims", "enum", "3d", "2d: plane noise; 3d: solid noise; 4d: solid noise animated "
        "by time * speed", choices=("2d", "3d", "4d")),
-     *_transform(4.0), SPEED, SEED, PERIOD, AA),
+     *_transform(4.0), *when((SPEED,), ("dims", "==", "4d")), SEED, PERIOD, AA),
     _perlin, lambda params: params["dims"] == "4d" and _animated(params)))
 
 
@@ -181,12 +186,20 @@ _RIDGE = (P("ridge_offset", "float", 1.0, "ridge offset: the value |noise| is su
           P("feedback", "float", 2.0, "how strongly each octave is weighted by the previous "
             "one (Musgrave's gain)", 0.0, 16.0, soft_max=4.0))
 
+
+def _fractal_params(mode) -> tuple[P, ...]:
+    """octaves 0 sums nothing (value 0): every other param needs octaves > 0; gain and
+    feedback act from octave 1 on, so they need octaves > 1."""
+    specs = (*FRACTAL, *(_RIDGE if mode == kn.RIDGED else ()), *_transform(4.0), SPEED, SEED,
+             PERIOD, AA)
+    specs = when(specs, ("octaves", ">", 1.0), only=("gain", "feedback"))
+    return when(specs, ("octaves", ">", 0.0), skip=("octaves", "gain", "feedback"))
+
+
 for _type, (_doc, _mode) in _FRACTAL_DOCS.items():
     register(NodeSpec(
         _type, _doc, "noise", _P_IN, (O("value", "float", "fractal noise value"),),
-        (*FRACTAL, *(_RIDGE if _mode == kn.RIDGED else ()), *_transform(4.0), SPEED, SEED,
-         PERIOD, AA),
-        _fractal_node(_mode), _animated))
+        _fractal_params(_mode), _fractal_node(_mode), _animated))
 
 
 def _cells(ctx, inputs, params):
@@ -248,13 +261,15 @@ register(NodeSpec(
     (P("rings", "float", 8.0, "rings per pattern unit of radius", 0.0, 1e4, soft_max=40.0,
        unit="1/unit"),
      P("distortion", "float", 0.1, "how far the fBm moves the rings", 0.0, 100.0,
-       soft_max=1.0, unit="pattern units"),
+       soft_max=1.0, unit="pattern units", active_if=(("octaves", ">", 0.0),)),
      P("noise_scale", "float", 2.0, "frequency of the distortion fBm", 0.0, 1e4,
-       soft_max=20.0, unit="1/unit"),
-     dataclasses.replace(OCTAVES, default=3.0),
+       soft_max=20.0, unit="1/unit",
+       active_if=(("distortion", "!=", 0.0), ("octaves", ">", 0.0))),
+     dataclasses.replace(OCTAVES, default=3.0, active_if=(("distortion", "!=", 0.0),)),
      P("grain", "float", 0.1, "strength of the grain streaks", 0.0, 1.0),
      P("grain_scale", "float", 40.0, "frequency of the grain across the axis (20x lower "
-       "along it)", 0.0, 1e5, soft_max=200.0, unit="1/unit"),
+       "along it)", 0.0, 1e5, soft_max=200.0, unit="1/unit",
+       active_if=(("grain", "!=", 0.0),)),
      *_transform(1.0), SPEED, SEED, AA),
     _wood, _animated))
 
@@ -311,10 +326,13 @@ register(NodeSpec(
     (P("frequency", "float", 5.0, "vein frequency along the direction", 0.0, 1e4,
        soft_max=50.0, unit="radians/unit"),
      P("direction", "vector", (1.0, 0.0, 0.0), "direction across the veins (normalised; zero "
-       "means x)", -1e6, 1e6),
+       "means x)", -1e6, 1e6, active_if=(("frequency", "!=", 0.0),)),
      P("amplitude", "float", 4.0, "how strongly turbulence bends the veins", 0.0, 1e4,
-       soft_max=20.0, unit="radians"),
-     *FRACTAL, *_transform(3.0), SPEED, SEED, AA),
+       soft_max=20.0, unit="radians", active_if=(("octaves", ">", 0.0),)),
+     *when((OCTAVES,), ("amplitude", "!=", 0.0)),
+     *when((LACUNARITY, GAIN), ("amplitude", "!=", 0.0), ("octaves", ">", 0.0)),
+     *_transform(3.0),
+     *when((SPEED, SEED), ("amplitude", "!=", 0.0), ("octaves", ">", 0.0)), AA),
     _marble, _animated))
 
 
@@ -354,7 +372,8 @@ register(NodeSpec(
     "mirrored (triangle) into [0, 1].", "pattern", _P_IN,
     (O("value", "float", "ramp value in [0, 1]"),),
     (P("kind", "enum", "linear", "ramp shape", choices=_KINDS),
-     P("repeat", "enum", "clamp", "what happens outside [0, 1]", choices=_REPEATS),
+     P("repeat", "enum", "clamp", "what happens outside [0, 1] (angular always wraps)",
+       choices=_REPEATS, active_if=(("kind", "!=", "angular"),)),
      *_transform(1.0), AA), _gradient))
 
 

@@ -78,6 +78,8 @@ register(NodeSpec(
 MATH_OPS = ("add", "subtract", "multiply", "divide", "power", "minimum", "maximum", "abs",
             "negate", "sin", "cos", "floor", "fract", "modulo", "sqrt", "exp", "log", "step",
             "smoothstep")
+UNARY_OPS = ("abs", "negate", "sin", "cos", "floor", "fract", "sqrt", "exp", "log")  # read a
+BINARY_OPS = tuple(op for op in MATH_OPS if op not in UNARY_OPS)  # read a and b
 
 
 def math_op(op: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -137,7 +139,9 @@ def math_op(op: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 register(NodeSpec(
     "math", "Float math `a op b` (unary ops use a). Division, modulo, power, sqrt and log "
     "are total: see `op`.", "math",
-    (I("a", "float", 0.0, "first operand"), I("b", "float", 0.0, "second operand")),
+    (I("a", "float", 0.0, "first operand"),
+     I("b", "float", 0.0, "second operand (unary ops ignore it)",
+       active_if=(("op", "in", BINARY_OPS),))),
     (O("value", "float", "result"),),
     (P("op", "enum", "add", "the operation; divide/modulo by 0 give 0, power is |a|^b, "
        "sqrt/log of values <= 0 give 0, exp clamps at e^80", choices=MATH_OPS),),

@@ -9,15 +9,17 @@ graph's channels) at the same time, as the page does. Reported: seconds from lis
 each answer, per run, and the median; the target is the first preview within 3 s.
 
 ``--cold`` points TEXGRAPH_CACHE_DIR at a fresh folder (nothing compiled: what a user would
-see without set-up's `texgraph warmup`).
+see without set-up's `texgraph warmup`). ``--make`` runs `make run` in ``<repo>`` instead
+(set-up included, port 8000), as a user on a clean clone would.
 
-    python bench/first_preview.py [--repo DIR] [--runs 3] [--cold]
+    python bench/first_preview.py [--repo DIR] [--runs 3] [--cold | --make]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import socket
 import statistics
 import subprocess
@@ -49,15 +51,16 @@ def _listening(port: int) -> bool:
         return False
 
 
-def one_run(repo: Path, cache_dir: str | None) -> dict[str, float]:
-    port = free_port()
+def one_run(repo: Path, cache_dir: str | None, make: bool = False) -> dict[str, float]:
+    port = 8000 if make else free_port()
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     if cache_dir:
         env["TEXGRAPH_CACHE_DIR"] = cache_dir
+    cmd = ["make", "run"] if make else [str(repo / ".venv" / "bin" / "texgraph"), "serve",
+                                         "--port", str(port)]
     t_start = time.perf_counter()
-    proc = subprocess.Popen([str(repo / ".venv" / "bin" / "texgraph"), "serve", "--port",
-                             str(port)], cwd=repo, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(cmd, cwd=repo, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         while not _listening(port):
             if proc.poll() is not None:
@@ -84,7 +87,7 @@ def one_run(repo: Path, cache_dir: str | None) -> dict[str, float]:
             thumbs.join()
         return {"example": name, "start_to_listen": t0 - t_start, **times}
     finally:
-        proc.terminate()
+        os.killpg(proc.pid, signal.SIGTERM)  # make and the service it started
         proc.wait(timeout=30)
 
 
@@ -93,13 +96,14 @@ def main() -> int:
     ap.add_argument("--repo", type=Path, default=ROOT)
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--cold", action="store_true", help="fresh kernel cache for every run")
+    ap.add_argument("--make", action="store_true", help="start the service with `make run`")
     args = ap.parse_args()
     rows = []
     for _ in range(args.runs):
         with tempfile.TemporaryDirectory() as tmp:
-            rows.append(one_run(args.repo.resolve(), tmp if args.cold else None))
-    print(f"first preview of {rows[0]['example']!r} ({'cold' if args.cold else 'warm'} "
-          f"kernel cache, {args.repo})")
+            rows.append(one_run(args.repo.resolve(), tmp if args.cold else None, args.make))
+    how = "make run" if args.make else "cold kernel cache" if args.cold else "warm kernel cache"
+    print(f"first preview of {rows[0]['example']!r} ({how}, {args.repo})")
     print("| run | start -> listening s | listening -> preview s | listening -> thumbnails s |")
     print("|---|---|---|---|")
     for k, r in enumerate(rows, 1):

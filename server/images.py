@@ -1,7 +1,8 @@
 """Image sources in requests: embedded ``data:`` URIs or names in the server's texture folder.
 
-A graph's image params (string params named ``source``, ``image``, ``file`` or ``path``) and a
-scene's environment images are checked here before any work starts:
+A graph's file params (kind ``file`` in the node declarations, e.g. the image node's source)
+and the images a scene names (``Scene.image_sources``) are checked here before any work
+starts; nothing here knows a node or param by name:
 
 * ``data:image/png;base64,...`` (or jpeg): the decoded size is computed from the base64
   length and checked against ``max_image_bytes`` before decoding; then only the image header
@@ -28,7 +29,6 @@ from texgraph.errors import Problem
 from .errors import ApiError
 from .settings import Settings
 
-IMAGE_PARAMS = ("source", "image", "file", "path")
 _DATA_URI = re.compile(r"^data:(?P<type>[\w.+-]+/[\w.+-]+)?(?P<params>(;[\w.+-]+=[\w.+-]+)*)"
                        r"(?P<b64>;base64)?,", re.IGNORECASE)
 
@@ -112,28 +112,12 @@ def check_source(value: str, node: str | None, field: str, s: Settings) -> None:
 
 
 def graph_sources(graph) -> list[tuple[str, str, str]]:
-    """(node id, field, value) for every image-source param of a validated graph."""
-    out = []
-    for nid, node in graph.nodes.items():
-        for p in node.spec.params:
-            if p.kind == "string" and p.name in IMAGE_PARAMS:
-                value = node.params.get(p.name)
-                if isinstance(value, str) and value:
-                    out.append((nid, f"params.{p.name}", value))
-    return out
+    """(node id, field, value) for every set file param of a validated graph."""
+    return [(nid, f"params.{p.name}", node.params[p.name])
+            for nid, node in graph.nodes.items() for p in node.spec.params
+            if p.kind == "file" and node.params[p.name]]
 
 
 def scene_sources(scene) -> list[tuple[str, str]]:
-    """(field, value) for the environment images a scene names."""
-    env = getattr(scene, "environment", None)
-    out = []
-    if env is None:
-        return out
-    image = getattr(env, "image", None)
-    if isinstance(image, str):
-        out.append(("scene.environment.image", image))
-    faces = getattr(env, "faces", None)
-    if faces is not None:
-        for k in ("px", "nx", "py", "ny", "pz", "nz"):
-            out.append((f"scene.environment.faces.{k}", getattr(faces, k)))
-    return out
+    """(field, value) for the images a validated scene names (``scene.environment.image``)."""
+    return [(f"scene.{path}", value) for path, value in scene.image_sources()]

@@ -1,7 +1,12 @@
 """Per-request limits, checked before any work starts. Each refusal names the limit.
 
+Param limits: a param whose declaration names a service limit (``ParamSpec.limit``, e.g. the
+fractal octaves' ``max_octaves``) is refused above that setting, naming the node and param.
+The limits know no node or param by name: the declarations say it.
+
 Work estimate (``max_work``): samples x the sum of the weights of the nodes the request
-needs. A node weighs its ``octaves`` param (at least 1); nodes evaluated on a differential
+needs. A node weighs its declared ``NodeSpec.cost`` (work per sample for its params: 1 for
+most nodes, the octaves of a fractal one); nodes evaluated on a differential
 (bump) context weigh 3x, since that context stacks three copies of the samples, and 3**k
 behind k nested differential inputs (each stacks three copies of the one before). A render
 counts the nodes behind the ``height`` channel as one level deeper (the renderer bumps with
@@ -19,6 +24,7 @@ from typing import Any
 from texgraph.engine import channel_roots, cull
 from texgraph.errors import Problem
 from texgraph.graph import Graph, Link
+from texgraph.spec import REGISTRY
 
 from .errors import ApiError
 from .settings import Settings
@@ -55,10 +61,21 @@ def depths(graph: Graph) -> dict[str, int]:
     return depth
 
 
-def _octaves(node) -> float:
-    value = node.params.get("octaves")
-    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) \
-        else 0.0
+def param_limits() -> dict[tuple[str, str], str]:
+    """{(node type, param): the service limit it declares} over the registry."""
+    return {(spec.type, p.name): p.limit for spec in REGISTRY.values() for p in spec.params
+            if p.limit}
+
+
+def check_declared_limits(s: Settings) -> None:
+    """Refuse (ValueError naming node type, param and limit) a param declaring a limit that
+    is no numeric service setting: checked when the service starts, not per request."""
+    for (ntype, name), limit in param_limits().items():
+        value = getattr(s, limit, None)
+        if limit not in type(s).model_fields or not isinstance(value, (int, float)) \
+                or isinstance(value, bool):
+            raise ValueError(f"node type {ntype!r}: param {name!r} declares the limit "
+                             f"{limit!r}, which is not a service limit")
 
 
 def _levels(graph: Graph, roots: Iterable[tuple[str, int]]) -> dict[str, set[int]]:
@@ -97,20 +114,22 @@ def estimates(graph: Graph, samples: int, channels: Iterable[str] | None,
     for nid, levels in _levels(graph, roots).items():
         node = graph.nodes[nid]
         copies = sum(3.0 ** level for level in levels)
-        weight += max(1.0, _octaves(node)) * copies
+        weight += float(node.spec.cost(node.params)) * copies
         total += sum(SOCKET_BYTES[o.socket] for o in node.spec.outputs) * copies
     return int(samples * weight), int(samples * total)
 
 
 def check_graph(graph: Graph, s: Settings, samples: int, channels: Iterable[str] | None,
                 render: bool = False) -> int:
-    """Octaves, depth, work and memory limits; returns the work estimate. (The node count
-    was checked on the raw graph: check_raw_graph.)"""
+    """Param limits (declared ones, e.g. max_octaves), depth, work and memory limits;
+    returns the work estimate. (The node count was checked on the raw graph:
+    check_raw_graph.)"""
     for nid, node in graph.nodes.items():
-        octaves = _octaves(node)
-        if octaves > s.max_octaves:
-            raise _limit("params.octaves", f"{octaves:g} octaves exceed the limit max_octaves "
-                                           f"= {s.max_octaves}", node=nid)
+        for p in node.spec.params:
+            cap = getattr(s, p.limit) if p.limit else None
+            if cap is not None and node.params[p.name] > cap:
+                raise _limit(f"params.{p.name}", f"{node.params[p.name]:g} {p.unit or p.name} "
+                             f"exceed the limit {p.limit} = {cap}", node=nid)
     depth = depths(graph)
     if depth:
         deepest = max(graph.nodes, key=depth.__getitem__)  # ties: the first in the graph

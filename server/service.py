@@ -21,7 +21,7 @@ from texgraph.graph import parse_json
 from texgraph.resources import example_graphs
 
 from .errors import ApiError, field_path, pydantic_problems
-from .limits import check_raw_graph
+from .limits import check_declared_limits, check_raw_graph
 from .settings import Settings
 from .work import Warmup, WorkPool
 
@@ -30,6 +30,7 @@ M = TypeVar("M", bound=BaseModel)
 
 class Service:
     def __init__(self, settings: Settings):
+        check_declared_limits(settings)  # every limit a param declares is a setting
         self.settings = settings
         self.engine = Engine(cache_bytes=settings.cache_bytes)
         self.pool = WorkPool(settings.max_concurrent, settings.max_queue, settings.timeout_s)

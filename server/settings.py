@@ -40,7 +40,8 @@ class Settings(BaseModel):
     max_pixels: int = Field(2048 * 2048, ge=1, description="width x height")
     max_nodes: int = Field(256, ge=1, description="nodes in a graph")
     max_depth: int = Field(64, ge=1, description="longest chain of linked nodes")
-    max_octaves: int = Field(16, ge=1, description="any param named octaves")
+    max_octaves: int = Field(16, ge=1, description="params declaring this limit (the octaves "
+                             "of fractal nodes)")
     max_image_bytes: int = Field(8 << 20, ge=1, description="one embedded/named image, bytes")
     max_image_pixels: int = Field(4096 * 4096, ge=1, description="one image, pixels")
     max_work: int = Field(2_000_000_000, ge=1, description="work estimate per request: "

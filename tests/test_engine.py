@@ -188,19 +188,20 @@ def test_differential_inputs_get_the_stacked_context():
         h = inputs["h"]
         seen["n"] = h.shape[0]
         n = ctx.n
-        s = ctx.differential_step(params["step"])
+        s = ctx.differential_step(params["delta"])
         return {"slope": ((h[n:2 * n] - h[:n]) / s).astype(np.float32)}
 
+    # the step param has any name: the spec's differential_step says which
     name = "_test_slope"
     register(NodeSpec(name, "test", "test", (InputSpec("h", "float", 0.0, "h"),),
                       (OutputSpec("slope", "float", "dh/du"),),
-                      (ParamSpec("step", "float", 0.0, "step", 0.0, 1.0),), fn,
-                      differential_inputs=("h",)))
+                      (ParamSpec("delta", "float", 0.0, "step", 0.0, 1.0),), fn,
+                      differential_inputs=("h",), differential_step="delta"))
     try:
         g = graph({"u": {"type": "uv"},
                    "sq": {"type": "math", "inputs": {"a": "u.u", "b": 2.0},
                           "params": {"op": "power"}},
-                   "d": {"type": name, "inputs": {"h": "sq"}, "params": {"step": 1e-3}}},
+                   "d": {"type": name, "inputs": {"h": "sq"}, "params": {"delta": 1e-3}}},
                   {"height": "d"})
         out = texgraph.bake(g, 8, 1, engine=Engine())
         assert seen["n"] == 24

@@ -108,7 +108,7 @@ def _param(draw, p, outputs):
     if p.kind == "stops":
         stop = st.tuples(st.floats(0, 1), st.lists(st.floats(0, 4), min_size=3, max_size=3))
         return [list(s) for s in draw(st.lists(stop, min_size=1, max_size=5))]
-    if p.kind == "string":  # the image source
+    if p.kind == "file":  # the image source
         return draw(png_uri())
     if p.kind == "stack":
         layers = []
@@ -135,7 +135,7 @@ def valid_graphs(draw, max_nodes: int = 6) -> dict:
         node: dict = {"type": spec.type}
         params = {}
         for p in spec.params:
-            required = p.kind == "string"  # an image needs a source
+            required = p.kind == "file"  # an image needs a source
             if required or draw(st.booleans()):
                 params[p.name] = _param(draw, p, outputs)
         inputs = {}

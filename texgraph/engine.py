@@ -310,9 +310,10 @@ class Engine:
                      results: dict[str, dict[str, np.ndarray]], stats: EvalStats,
                      hashes: dict[str, str]) -> dict[str, np.ndarray | None]:
         """The adapter's ``inputs``: each declared input converted to its socket (None for
-        an unconnected context-provided one), differential inputs on the stacked context,
-        then the stack entries. A conversion that fails raises an EvaluationError naming the
-        input (``inputs.t``, ``params.layers[0].input``)."""
+        an unconnected context-provided one), differential inputs on the context stacked
+        with the spec's ``differential_step``, then the inputs the spec's ``expand`` hook
+        made from structured params, in the sockets it gave. A conversion that fails raises
+        an EvaluationError naming the input (``inputs.t``, ``params.layers[0].input``)."""
         node = graph.nodes[nid]
         spec = node.spec
         inputs: dict[str, np.ndarray | None] = {}
@@ -321,8 +322,9 @@ class Engine:
             ref = node.inputs.get(ispec.name)
             diff = ispec.name in spec.differential_inputs
             if diff and isinstance(ref, Link):
-                if diff_ctx is None:
-                    diff_ctx = ctx.differential_stack(float(node.params.get("step", 0.0)))
+                if diff_ctx is None:  # the step the spec declares (0: the footprint)
+                    step = node.params[spec.differential_step] if spec.differential_step else 0
+                    diff_ctx = ctx.differential_stack(float(step))
                 # Node hashes depend on the graph and the time only (not the context
                 # key), and the stacked context keeps the time: reuse this run's hashes.
                 source = self._run(graph, diff_ctx, [ref.node], stats, hashes=hashes)
@@ -337,11 +339,9 @@ class Engine:
                 ref, source, n = ref or Literal(ispec.default), results, ctx.n
             with blame(nid, spec.type, f"inputs.{ispec.name}"):
                 inputs[ispec.name] = self._input(graph, ref, ispec.socket, source, n)
-        for name, ref in node.inputs.items():  # stack entries (layers[k].input / .mask)
-            if name not in inputs:
-                socket = "float" if name.endswith(".mask") else "color"
-                with blame(nid, spec.type, f"params.{name}"):
-                    inputs[name] = self._input(graph, ref, socket, results, ctx.n)
+        for name, socket in node.sockets.items():  # made by the spec's expand hook
+            with blame(nid, spec.type, f"params.{name}"):
+                inputs[name] = self._input(graph, node.inputs[name], socket, results, ctx.n)
         return inputs
 
     @staticmethod

@@ -13,7 +13,6 @@ Links are ``"id"`` (the node's first output) or ``"id.output"``.
 
 from __future__ import annotations
 
-import difflib
 import functools
 import hashlib
 import json
@@ -31,13 +30,12 @@ from .imageio import write_atomic
 from .jsondata import nonfinite as _nonfinite
 from .jsondata import parse_json
 from .spec import REGISTRY, NodeSpec
-from .values import check_literal, check_param, describe, finite_number
+from .values import check_literal, check_param, describe, suggest
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("texgraph", "name", "description", "nodes", "outputs")
 ID_PATTERN = re.compile(r"^[^\W\d][\w\-]{0,63}$")
 MAX_NODES = 100_000
-LAYER_FIELDS = ("input", "mode", "opacity", "mask")  # the fields of a ``layers`` entry
 
 
 @dataclass(frozen=True)
@@ -59,12 +57,17 @@ Ref = Link | Literal
 
 @dataclass
 class Node:
-    """A validated node. Plain data, read-only once loaded: ``digest`` is computed once."""
+    """A validated node. Plain data, read-only once loaded: ``digest`` is computed once.
+
+    ``inputs`` holds the connected or literal declared inputs (others take their default),
+    then the references the spec's ``expand`` hook made from structured params (e.g.
+    ``layers[0].mask``), whose sockets ``sockets`` gives."""
 
     id: str
     type: str
     params: dict[str, Any]  # every declared param, validated, defaults filled in
-    inputs: dict[str, Ref]  # connected or literal inputs only (others take their default)
+    inputs: dict[str, Ref]
+    sockets: dict[str, str] = field(default_factory=dict)  # socket of each expanded input
 
     @property
     def spec(self) -> NodeSpec:
@@ -135,17 +138,12 @@ def load(source: str | os.PathLike | dict, *, base_dir: str | os.PathLike | None
     return validate(data, base_dir=Path(base_dir) if base_dir else None, max_nodes=max_nodes)
 
 
-def _suggest(word: str, options) -> str:
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
 def parse_link(text: str, nodes: dict[str, Any]) -> tuple[Link | None, str | None]:
     """``"id"`` or ``"id.output"`` -> (Link, None) or (None, error message)."""
     node_id, _, out = text.partition(".")
     raw = nodes.get(node_id)
     if raw is None or not isinstance(raw, dict):
-        return None, f"link to {text!r}: no node {node_id!r}{_suggest(node_id, nodes)}"
+        return None, f"link to {text!r}: no node {node_id!r}{suggest(node_id, nodes)}"
     ntype = raw.get("type")
     spec = REGISTRY.get(ntype) if isinstance(ntype, str) else None
     if spec is None:
@@ -155,7 +153,7 @@ def parse_link(text: str, nodes: dict[str, Any]) -> tuple[Link | None, str | Non
     if spec.output(out) is None:
         names = [o.name for o in spec.outputs]
         return None, (f"link to {text!r}: node {node_id!r} ({spec.type}) has no output "
-                      f"{out!r}{_suggest(out, names)}; outputs are {', '.join(names)}")
+                      f"{out!r}{suggest(out, names)}; outputs are {', '.join(names)}")
     return Link(node_id, out), None
 
 
@@ -187,46 +185,6 @@ def _ref(value: Any, socket: str, nodes: dict, problems: list, node: str | None,
         return None
 
 
-def _stack_refs(node_id: str, entries: list, nodes: dict, problems: list
-                ) -> tuple[list[dict], dict[str, Ref]]:
-    """Validate a ``layers`` stack: entries {input, mode, opacity, mask}."""
-    from .kernels.blend import BLEND_MODES
-
-    params, refs = [], {}
-    for k, entry in enumerate(entries):
-        where = f"params.layers[{k}]"
-        if not isinstance(entry, dict):
-            problems.append(Problem(node_id, where, f"expected an object, got {describe(entry)}"))
-            continue
-        for key in entry:
-            if key not in LAYER_FIELDS:
-                problems.append(Problem(node_id, f"{where}.{key}", "unknown layer field"
-                                        + _suggest(key, LAYER_FIELDS)))
-        if "input" not in entry:
-            problems.append(Problem(node_id, f"{where}.input",
-                                    "missing: each layer needs an input"))
-        else:
-            r = _ref(entry["input"], "color", nodes, problems, node_id, f"{where}.input")
-            if r is not None:
-                refs[f"layers[{k}].input"] = r
-        mask = _ref(entry.get("mask", 1.0), "float", nodes, problems, node_id, f"{where}.mask")
-        if mask is not None:
-            refs[f"layers[{k}].mask"] = mask
-        mode = entry.get("mode", "normal")
-        if mode not in BLEND_MODES:
-            problems.append(Problem(node_id, f"{where}.mode", f"unknown blend mode "
-                                    f"{describe(mode)}{_suggest(str(mode), BLEND_MODES)}"))
-        op = entry.get("opacity", 1.0)
-        try:
-            op = finite_number(op)
-            if not 0.0 <= op <= 1.0:
-                raise ValueError(f"{op:g} is outside [0, 1]")
-        except ValueError as e:
-            problems.append(Problem(node_id, f"{where}.opacity", str(e)))
-        params.append({"mode": mode, "opacity": op})
-    return params, refs
-
-
 def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
     if not isinstance(raw, dict):
         problems.append(Problem(node_id, None, f"a node must be an object, got {describe(raw)}"))
@@ -234,7 +192,7 @@ def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
     for key in raw:
         if key not in ("type", "params", "inputs", "doc", "label"):
             problems.append(Problem(node_id, key, "unknown node field"
-                                    + _suggest(key, ("type", "params", "inputs"))))
+                                    + suggest(key, ("type", "params", "inputs"))))
     for key in ("doc", "label"):
         if key in raw and not isinstance(raw[key], str):
             problems.append(Problem(node_id, key, f"expected a string, got {describe(raw[key])}"))
@@ -245,7 +203,7 @@ def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
     spec = REGISTRY.get(ntype)
     if spec is None:
         problems.append(Problem(node_id, "type", f"unknown node type {ntype!r}"
-                                + _suggest(ntype, REGISTRY)))
+                                + suggest(ntype, REGISTRY)))
         return None
     n_before = len(problems)
     params_raw, inputs_raw = raw.get("params", {}), raw.get("inputs", {})
@@ -259,7 +217,7 @@ def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
     for key in params_raw:
         if spec.param(key) is None:
             hint = " (that is an input: put it under \"inputs\")" if spec.input(key) else \
-                _suggest(key, [p.name for p in spec.params])
+                suggest(key, [p.name for p in spec.params])
             problems.append(Problem(node_id, f"params.{key}", f"unknown param for {ntype}{hint}"))
     for p in spec.params:
         if p.name not in params_raw:
@@ -269,14 +227,19 @@ def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
             params[p.name] = check_param(p, params_raw[p.name])
         except ValueError as e:
             problems.append(Problem(node_id, f"params.{p.name}", str(e)))
-        if p.kind == "stack" and isinstance(params.get(p.name), list):
-            params[p.name], refs = _stack_refs(node_id, params[p.name], nodes, problems)
-            inputs.update(refs)
+    sockets: dict[str, str] = {}
+    if spec.expand is not None:  # structured params: the node validates and expands them
+        def resolve(value: Any, socket: str, fld: str) -> Ref | None:
+            return _ref(value, socket, nodes, problems, node_id, fld)
+
+        params, expanded = spec.expand(node_id, params, resolve, problems)
+        for name, (ref, socket) in expanded.items():
+            inputs[name], sockets[name] = ref, socket
     for key, val in inputs_raw.items():
         ispec = spec.input(key)
         if ispec is None:
             hint = " (that is a param: put it under \"params\")" if spec.param(key) else \
-                _suggest(key, [i.name for i in spec.inputs])
+                suggest(key, [i.name for i in spec.inputs])
             problems.append(Problem(node_id, f"inputs.{key}", f"unknown input for {ntype}{hint}"))
             continue
         r = _ref(val, ispec.socket, nodes, problems, node_id, f"inputs.{key}")
@@ -284,7 +247,7 @@ def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
             inputs[key] = r
     if len(problems) > n_before:
         return None
-    return Node(node_id, ntype, params, inputs)
+    return Node(node_id, ntype, params, inputs, sockets)
 
 
 def find_cycle(deps: dict[str, list[str]]) -> list[str] | None:
@@ -336,7 +299,7 @@ def validate(data: Any, *, base_dir: Path | None = None, max_nodes: int = MAX_NO
     for key in data:
         if key not in TOP_LEVEL_KEYS:
             problems.append(Problem(None, key, "unknown top-level field"
-                                    + _suggest(key, TOP_LEVEL_KEYS)))
+                                    + suggest(key, TOP_LEVEL_KEYS)))
     name = data.get("name", "untitled")
     for key, val in (("name", name), ("description", data.get("description", ""))):
         if not isinstance(val, str):
@@ -368,7 +331,7 @@ def validate(data: Any, *, base_dir: Path | None = None, max_nodes: int = MAX_NO
     for ch, val in raw_outputs.items():
         if ch not in CHANNELS:
             problems.append(Problem(None, f"outputs.{ch}", "unknown channel"
-                                    + _suggest(ch, CHANNELS) + "; channels are "
+                                    + suggest(ch, CHANNELS) + "; channels are "
                                     + ", ".join(CHANNELS)))
             continue
         r = _ref(val, CHANNELS[ch].socket, raw_nodes, problems, None, f"outputs.{ch}")

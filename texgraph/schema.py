@@ -2,7 +2,9 @@
 
 One model per node type (``type`` literal, typed ``params`` with ranges and docs, typed
 ``inputs`` that accept a link string or a literal), combined in a union discriminated by
-``type``. ``texgraph schema`` and ``GET /api/schema`` print ``graph_json_schema()``.
+``type``. A ``stack`` param's entries get a model from its declared ``entry`` fields; a
+``file`` param is a string marked ``"x-texgraph-kind": "file"``. ``texgraph schema`` and
+``GET /api/schema`` print ``graph_json_schema()``.
 Semantic checks the schema cannot express (links resolve, no cycles, socket conversions) are
 done by texgraph.graph.validate, which gives the error messages users see.
 """
@@ -17,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, create_model
 from . import nodes as _nodes  # noqa: F401
 from .channels import CHANNELS
 from .graph import ID_PATTERN
-from .spec import REGISTRY, ParamSpec
+from .spec import REGISTRY, InputSpec, ParamSpec
 from .values import SEED_MAX
 
 Number = Annotated[float, Field(allow_inf_nan=False)]
@@ -26,15 +28,26 @@ LinkStr = Annotated[str, Field(pattern=r"^[^.\s]+(\.[A-Za-z0-9_]+)?$",
                                description="link: 'id' or 'id.output'")]
 
 
-class LayerEntry(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    input: LinkStr | Triple | Number
-    mode: str = "normal"
-    opacity: Annotated[float, Field(ge=0.0, le=1.0)] = 1.0
-    mask: LinkStr | Number = 1.0
+def _input_type(socket: str) -> Any:
+    """A link or a literal of the socket (a number broadcasts to colour / vector)."""
+    return (LinkStr | Number) if socket == "float" else (LinkStr | Triple | Number)
 
 
-def _param_type(p: ParamSpec) -> Any:
+def _entry_model(owner: str, p: ParamSpec) -> type[BaseModel]:
+    """The model of one entry of a stack param, from its declared ``entry`` fields (an
+    input field with default None is required)."""
+    fields: dict[str, Any] = {}
+    for f in p.entry:
+        if isinstance(f, InputSpec):
+            fields[f.name] = (_input_type(f.socket),
+                              Field(... if f.default is None else f.default, description=f.doc))
+        else:
+            fields[f.name] = (_param_type(owner, f), Field(f.default, description=f.doc))
+    name = "".join(w.capitalize() for w in f"{owner}_{p.name}_entry".split("_"))
+    return create_model(name, __config__=ConfigDict(extra="forbid"), **fields)
+
+
+def _param_type(owner: str, p: ParamSpec) -> Any:
     bounds = {k: v for k, v in (("ge", p.min), ("le", p.max)) if v is not None}
     if p.kind == "float":
         return Annotated[float, Field(allow_inf_nan=False, **bounds)]
@@ -49,11 +62,13 @@ def _param_type(p: ParamSpec) -> Any:
         return Triple | Number
     if p.kind == "string":
         return str
+    if p.kind == "file":  # a data: URI or a path relative to the graph's folder
+        return Annotated[str, Field(json_schema_extra={"x-texgraph-kind": "file"})]
     if p.kind == "stops":
         return Annotated[list[tuple[Annotated[float, Field(ge=0, le=1)], Triple]],
                          Field(min_length=1)]
     if p.kind == "stack":
-        return list[LayerEntry]
+        return list[_entry_model(owner, p)]  # type: ignore[misc]
     raise ValueError(p.kind)
 
 
@@ -64,13 +79,12 @@ def node_models() -> dict[str, type[BaseModel]]:
         cname = "".join(w.capitalize() for w in name.split("_"))
         params = create_model(
             f"{cname}Params", __config__=ConfigDict(extra="forbid"),
-            **{p.name: (_param_type(p), Field(p.default, description=p.doc
+            **{p.name: (_param_type(name, p), Field(p.default, description=p.doc
                                                   + (f" [{p.unit}]" if p.unit else "")))
                for p in spec.params})
         inputs = create_model(
             f"{cname}Inputs", __config__=ConfigDict(extra="forbid"),
-            **{i.name: ((LinkStr | Number) if i.socket == "float" else
-                        (LinkStr | Triple | Number), Field(None, description=i.doc))
+            **{i.name: (_input_type(i.socket), Field(None, description=i.doc))
                for i in spec.inputs})
         models[name] = create_model(
             f"{cname}Node", __config__=ConfigDict(extra="forbid"),
@@ -88,8 +102,8 @@ def graph_model() -> type[BaseModel]:
                       Field(discriminator="type")]
     channel_fields = {}
     for ch in CHANNELS.values():
-        t = (LinkStr | Number) if ch.socket == "float" else (LinkStr | Triple | Number)
-        channel_fields[ch.name] = (t | None, Field(None, description=ch.doc))
+        channel_fields[ch.name] = (_input_type(ch.socket) | None,
+                                   Field(None, description=ch.doc))
     outputs = create_model("Outputs", __config__=ConfigDict(extra="forbid"), **channel_fields)
     return create_model(
         "TexGraph", __config__=ConfigDict(extra="forbid"),

@@ -8,9 +8,22 @@ This module imports nothing heavy. A node type is one ``NodeSpec`` plus a kernel
   ``vector`` -> (N, 3) float64. An input with ``default=None`` that is not connected arrives as
   ``None`` (e.g. ``p``, which then means "the context position").
 * ``params`` maps every declared param to its validated value (defaults filled in).
+* extra inputs a node's ``expand`` hook made from its structured (``stack``) params arrive in
+  ``inputs`` too, under the names the hook gave them (e.g. ``layers[0].input``).
 
 Everything user-facing about a node (JSON Schema, ``/api/nodes``, ``texgraph nodes``, the docs'
-node reference, the web controls) is generated from these declarations.
+node reference, the web controls) is generated from these declarations, and every fact the
+engine, the graph validator and the service need about a particular node is declared here
+too: the core and the service know no node or param by name. Those facts are:
+
+* per param: ``advanced`` (folded away in editors), ``animates`` (makes the node
+  time-dependent), ``limit`` (a service limit caps it), kind ``file`` (a reference to an
+  outside file, which the service confines and the node's ``cache_token`` covers), ``entry``
+  (the fields of each entry of a ``stack`` param);
+* per node: ``time_dependent`` (derived from ``animates`` unless overridden),
+  ``differential_inputs`` with their ``differential_step``, ``cache_token``, ``cost`` (work
+  per sample, for the service's limits) and ``expand`` (validates structured params and
+  turns the links inside them into inputs).
 """
 
 from __future__ import annotations
@@ -23,7 +36,8 @@ from . import conditions
 
 SOCKETS = ("float", "color", "vector")
 PARAM_KINDS = ("float", "int", "bool", "enum", "color", "vector", "seed", "stops", "string",
-               "stack")
+               "file", "stack")
+NUMERIC_KINDS = ("float", "int", "seed")
 
 
 @dataclass(frozen=True)
@@ -35,6 +49,19 @@ class ParamSpec:
     UI slider where the hard ``max`` is much larger. ``active_if``: conditions
     ``(other_param, op, value)`` on the node's other params, all of which must hold for this
     param to have any effect (texgraph.conditions; checked by ``register``).
+
+    Kinds: ``string`` is free text; ``file`` is a reference to an outside file (an image): a
+    ``data:`` URI or a path relative to the graph's folder. The service accepts it only as a
+    data: URI within its limits or a name inside its texture folder, and a node with a file
+    param must declare a ``cache_token`` (the file's identity joins the cache key).
+    ``stack`` is a list of entries (objects) whose fields ``entry`` declares: an
+    ``InputSpec`` for a field that holds a link or a literal of its socket (``default`` None:
+    required), a ``ParamSpec`` for a constant; the node's ``expand`` hook validates them.
+
+    ``advanced``: rarely changed, folded away by editors unless set. ``animates``: the node is
+    time-dependent when this (numeric) param is non-zero and its ``active_if`` holds (the
+    default ``NodeSpec.time_dependent``). ``limit``: the name of a service limit (a
+    server setting such as ``max_octaves``) that caps this numeric param's value in requests.
     """
 
     name: str
@@ -47,12 +74,30 @@ class ParamSpec:
     unit: str = ""
     choices: tuple[str, ...] = ()
     active_if: tuple[tuple[str, str, Any], ...] = ()
+    advanced: bool = False
+    animates: bool = False
+    limit: str = ""
+    entry: tuple[InputSpec | ParamSpec, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in PARAM_KINDS:
             raise ValueError(f"param {self.name!r}: unknown kind {self.kind!r}")
         if self.kind == "enum" and self.default not in self.choices:
             raise ValueError(f"param {self.name!r}: default {self.default!r} not in choices")
+        if self.animates and self.kind not in ("float", "int"):
+            raise ValueError(f"param {self.name!r}: only a float or int param animates")
+        if self.limit and (self.kind not in NUMERIC_KINDS or not self.limit.isidentifier()):
+            raise ValueError(f"param {self.name!r}: a limit names a service limit and caps a "
+                             "number")
+        if (self.kind == "stack") != bool(self.entry):
+            raise ValueError(f"param {self.name!r}: a stack param, and only a stack param, "
+                             "declares its entry fields")
+        names = [f.name for f in self.entry]
+        if len(set(names)) != len(names) or any(
+                not isinstance(f, (InputSpec, ParamSpec)) or
+                (isinstance(f, ParamSpec) and f.kind == "stack") for f in self.entry):
+            raise ValueError(f"param {self.name!r}: entry fields are inputs and non-stack "
+                             "params with distinct names")
 
     def describe(self) -> dict[str, Any]:
         d: dict[str, Any] = {"name": self.name, "kind": self.kind, "default": self.default,
@@ -66,6 +111,16 @@ class ParamSpec:
             d["choices"] = list(self.choices)
         if self.active_if:
             d["active_if"] = conditions.describe(self.active_if)
+        for key in ("advanced", "animates"):
+            if getattr(self, key):
+                d[key] = True
+        if self.limit:
+            d["limit"] = self.limit
+        if self.entry:
+            d["entry"] = {"inputs": [f.describe() for f in self.entry
+                                     if isinstance(f, InputSpec)],
+                          "params": [f.describe() for f in self.entry
+                                     if isinstance(f, ParamSpec)]}
         return d
 
 
@@ -100,16 +155,46 @@ class OutputSpec:
 
 
 @dataclass(frozen=True)
+class AnimatedBy:
+    """The default ``NodeSpec.time_dependent``: true when a param declared ``animates`` is
+    non-zero and every condition of its ``active_if`` holds (for validated params)."""
+
+    params: tuple[ParamSpec, ...]
+
+    def __call__(self, params: dict) -> bool:
+        return any(p.animates and params[p.name] != 0
+                   and not conditions.failing(p.active_if, params) for p in self.params)
+
+
+def _unit_cost(params: dict) -> float:
+    return 1.0
+
+
+@dataclass(frozen=True)
 class NodeSpec:
     """One node type. The first output is the default one (a link ``"id"`` means it).
 
     ``time_dependent(params) -> bool`` tells whether the result changes with context time
     for these params (time-independent nodes keep their cache across animation frames).
+    Left None it is ``AnimatedBy(params)``, derived from the params declared ``animates``;
+    a node whose rule that cannot express passes its own function (described as "custom").
     ``differential_inputs`` names inputs the engine evaluates on the context stacked with
     two shifted copies (+du, +dv): the adapter receives (3N,...) arrays for them.
+    ``differential_step`` names the float param holding that shift in uv (its value goes to
+    ``EvalContext.differential_stack``; 0 = the sample footprint); empty: always the
+    footprint.
     ``cache_token(params)``, for nodes that read outside data (image files), returns a
     JSON-able value that changes when that data changes (e.g. the file's path, size and
     mtime); it joins the node's cache key.
+    ``cost(params) -> float``: work per sample relative to a simple node (default 1), e.g.
+    the octaves of a fractal; the service's work estimate sums it over the needed nodes.
+    ``expand(node_id, params, resolve, problems) -> (params, refs)``, required with a
+    ``stack`` param: validates the structured params. ``resolve(value, socket, field)``
+    turns a link or literal into a reference of that socket (or appends a Problem and
+    returns None); the hook appends Problems naming the node and field
+    (``params.layers[0].mode``) and returns the params with the stacks normalised, and
+    ``{name: (ref, socket)}``: extra inputs the adapter receives under those names,
+    converted to those sockets (their errors name ``params.<name>``).
     ``category`` groups nodes in listings.
     """
 
@@ -120,11 +205,19 @@ class NodeSpec:
     outputs: tuple[OutputSpec, ...]
     params: tuple[ParamSpec, ...]
     fn: Callable[..., dict] = field(repr=False, compare=False)
-    time_dependent: Callable[[dict], bool] = field(default=lambda params: False, repr=False,
-                                                   compare=False)
+    time_dependent: Callable[[dict], bool] | None = field(default=None, repr=False,
+                                                          compare=False)
     differential_inputs: tuple[str, ...] = ()
+    differential_step: str = ""
     cache_token: Callable[[dict], object] | None = field(default=None, repr=False,
                                                          compare=False)
+    cost: Callable[[dict], float] = field(default=_unit_cost, repr=False, compare=False)
+    expand: Callable[..., tuple[dict, dict]] | None = field(default=None, repr=False,
+                                                            compare=False)
+
+    def __post_init__(self) -> None:
+        if self.time_dependent is None:
+            object.__setattr__(self, "time_dependent", AnimatedBy(self.params))
 
     def input(self, name: str) -> InputSpec | None:
         return next((i for i in self.inputs if i.name == name), None)
@@ -136,10 +229,22 @@ class NodeSpec:
         return next((p for p in self.params if p.name == name), None)
 
     def describe(self) -> dict[str, Any]:
-        return {"type": self.type, "doc": self.doc, "category": self.category,
-                "inputs": [i.describe() for i in self.inputs],
-                "outputs": [o.describe() for o in self.outputs],
-                "params": [p.describe() for p in self.params]}
+        """The JSON form (``/api/nodes``). Besides the declarations it says how the node
+        depends on time (``"animates"``: through its params declared so, ``"custom"``: a
+        rule of its own), its differential inputs and step param, and ``cost``: the work per
+        sample at the default params."""
+        d = {"type": self.type, "doc": self.doc, "category": self.category,
+             "inputs": [i.describe() for i in self.inputs],
+             "outputs": [o.describe() for o in self.outputs],
+             "params": [p.describe() for p in self.params],
+             "time_dependent": "animates" if isinstance(self.time_dependent, AnimatedBy)
+             else "custom",
+             "cost": float(self.cost({p.name: p.default for p in self.params}))}
+        if self.differential_inputs:
+            d["differential_inputs"] = list(self.differential_inputs)
+            if self.differential_step:
+                d["differential_step"] = self.differential_step
+        return d
 
 
 def when(specs: tuple[ParamSpec, ...], *conds: tuple[str, str, Any], only=None, skip=()
@@ -156,7 +261,9 @@ REGISTRY: dict[str, NodeSpec] = {}
 
 def register(spec: NodeSpec) -> NodeSpec:
     """Add a node type; refuses duplicate type names and malformed declarations (among them
-    an ``active_if`` naming a param the node lacks, or an unknown op)."""
+    an ``active_if`` naming a param the node lacks or an unknown op, a ``differential_step``
+    that is no float param, a file param without a ``cache_token``, a stack param without
+    an ``expand`` hook)."""
     if spec.type in REGISTRY:
         raise ValueError(f"node type {spec.type!r} is already registered")
     if not spec.outputs:
@@ -170,6 +277,23 @@ def register(spec: NodeSpec) -> NodeSpec:
     for d in spec.differential_inputs:
         if spec.input(d) is None:
             raise ValueError(f"node type {spec.type!r}: differential input {d!r} not declared")
+    where = f"node type {spec.type!r}"
+    if spec.differential_step:
+        step = spec.param(spec.differential_step)
+        if step is None or step.kind != "float" or not spec.differential_inputs:
+            raise ValueError(f"{where}: differential_step must name a float param of a node "
+                             "with differential inputs")
+    kinds = {p.kind for p in spec.params}
+    if "file" in kinds and spec.cache_token is None:
+        raise ValueError(f"{where}: a node with a file param declares a cache_token")
+    if ("stack" in kinds) != (spec.expand is not None):
+        raise ValueError(f"{where}: a node with a stack param, and only such a node, "
+                         "declares an expand hook")
+    for p in spec.params:
+        for f in p.entry:
+            if f.active_if or (isinstance(f, InputSpec) and f.socket not in SOCKETS):
+                raise ValueError(f"{where}: entry field {p.name}.{f.name} has a condition or "
+                                 "an unknown socket")
     by_name = {p.name: p for p in spec.params}
     for x in spec.params + spec.inputs:
         if x.active_if:

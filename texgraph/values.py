@@ -1,12 +1,17 @@
 """Checking and normalising param values and input literals against their declarations.
 
 Each ``check_*`` returns the normalised value or raises ``ValueError`` with a message that
-says what is wrong (the caller adds the node id and field name).
+says what is wrong (the caller adds the node id and field name). ``string`` and ``file``
+params are checked alike (a file reference is a string: a data: URI or a path; where it may
+point is the image loader's and the service's business). A ``stack`` is checked as a list
+here; its entries by the node's ``expand`` hook (they hold links).
 """
 
 from __future__ import annotations
 
+import difflib
 import math
+from collections.abc import Iterable
 from typing import Any
 
 from .spec import ParamSpec
@@ -47,6 +52,12 @@ def describe(x: Any) -> str:
     if is_number(x):
         return repr(x)
     return f"{type(x).__name__} {x!r}"
+
+
+def suggest(word: str, options: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``options``, or ""."""
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def triple(x: Any, what: str) -> tuple[float, float, float]:
@@ -90,7 +101,7 @@ def check_param(spec: ParamSpec, value: Any) -> Any:
         for c in t:
             _bounded(spec, c)
         return t
-    if kind == "string":
+    if kind in ("string", "file"):
         if not isinstance(value, str):
             raise ValueError(f"expected a string, got {describe(value)}")
         if len(value) > MAX_STRING:
@@ -105,7 +116,7 @@ def check_param(spec: ParamSpec, value: Any) -> Any:
             raise ValueError(f"expected a list of layers, got {describe(value)}")
         if len(value) > MAX_LIST:
             raise ValueError(f"more than {MAX_LIST} layers")
-        return value  # entries are checked by the graph validator (they hold links)
+        return value  # entries are checked by the node's expand hook (they hold links)
     raise ValueError(f"unsupported param kind {kind}")
 
 

@@ -8,8 +8,8 @@ problems derived from the declarations, not from a list of names:
 
 * every registered node type (built-in or plugin), once with its defaults, once per other
   choice of each enum param, once with each bool param flipped, and once animated when a
-  single float param makes the node time-dependent (e.g. ``speed``); an empty required
-  string param (an image ``source``) gets a small embedded PNG, 16-bit PNG and JPEG;
+  single float param makes the node time-dependent (e.g. ``speed``); a required ``file``
+  param (no default: an image ``source``) gets a small embedded PNG, 16-bit PNG and JPEG;
 * every bundled example, baked and rendered;
 * every geometry, light type, environment kind, shading model and tone map of the preview
   renderer, in linear and sRGB output, plain and supersampled, with bump and normal maps.
@@ -108,7 +108,7 @@ def node_jobs(images: list[str] | None = None) -> list[Job]:
     images = _images() if images is None else images
     jobs = []
     for spec in REGISTRY.values():
-        required = [p.name for p in spec.params if p.kind == "string" and p.default == ""]
+        required = [p.name for p in spec.params if p.kind == "file" and not p.default]
         fills = [{name: uri for name in required} for uri in images] if required else [{}]
         out = spec.outputs[0]
         channel = CHANNEL_FOR[out.socket]

@@ -9,6 +9,10 @@ tiled image is filtered for its tiled size.
 Tangent space (for both normal nodes): +x along +u, +y along +v, +z out of the surface;
 (0, 0, 1) is the unperturbed normal.
 
+``source`` is a ``file`` param (texgraph.spec): the service confines it to data: URIs and its
+texture folder, and the node's ``cache_token`` puts the file's identity in the cache key.
+``height_to_normal`` declares ``height`` a differential input whose step is its ``step``.
+
 Failures name their field: an image that cannot be loaded is ``params.source``, a height
 field of the wrong shape ``inputs.height`` (``errors.FieldError``).
 """
@@ -20,10 +24,7 @@ import numpy as np
 from ..errors import FieldError
 from ..imageio import ImageError, file_identity, load_image, resolve_path
 from ..kernels.sample import FILTERS, WRAPS, sample
-from ..spec import InputSpec as I
-from ..spec import NodeSpec, register
-from ..spec import OutputSpec as O
-from ..spec import ParamSpec as P
+from ..spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
 
 F32 = np.float32
 
@@ -69,40 +70,55 @@ def _file_token(params):
 
 
 register(NodeSpec(
-    "image",
-    "An image texture (PNG or JPEG) sampled with MIP-mapped filtering. `source` is required: "
-    "a data:image/png;base64,... URI or a path relative to the graph's folder. Use colorspace "
-    "`srgb` for colour maps and `linear` for data maps (normals, roughness, masks, heights). "
-    "uv (0, 0) is the image's lower-left corner.",
-    "texture",
-    (I("uv", "vector", None, "texture coordinates (x, y used); unconnected: the context uv. "
-       "The context footprint is used for filtering either way"),),
-    (O("color", "color", "RGB, linear"),
-     O("alpha", "float", "alpha (1 when the image has none)"),
-     O("r", "float", "red channel (packed maps)"), O("g", "float", "green channel"),
-     O("b", "float", "blue channel"), O("a", "float", "alpha channel")),
-    (P("source", "string", "", "data: URI or path relative to the graph folder (required)"),
-     P("colorspace", "enum", "srgb", "how the file's RGB is decoded: srgb (colour) or linear "
-       "(data); alpha is always linear", choices=("srgb", "linear")),
-     P("filter", "enum", "trilinear", "nearest, bilinear (no MIP maps), trilinear (MIP-mapped) "
-       "or anisotropic (several trilinear probes along the footprint)", choices=tuple(FILTERS)),
-     P("wrap", "enum", "repeat", "outside [0, 1]: repeat, clamp to the edge, mirror, or clip "
-       "(use the default colour)", choices=tuple(WRAPS)),
-     P("scale_u", "float", 1.0, "repeats of the image along u", -1e4, 1e4, soft_max=16.0),
-     P("scale_v", "float", 1.0, "repeats of the image along v", -1e4, 1e4, soft_max=16.0),
-     P("rotation", "float", 0.0, "counter-clockwise rotation of the scaled uv", -360000.0,
-       360000.0, unit="degrees"),
-     P("offset_u", "float", 0.0, "shift along u after scale and rotation", -1e6, 1e6,
-       soft_max=1.0, unit="image widths"),
-     P("offset_v", "float", 0.0, "shift along v after scale and rotation", -1e6, 1e6,
-       soft_max=1.0, unit="image heights"),
-     # the border value is read only where clip leaves [0, 1] (or for a non-finite uv, which
-     # the validated params and the engine's +-1e30 input clamp never produce)
-     P("default_color", "color", (0.0, 0.0, 0.0), "colour outside [0, 1] with wrap clip",
-       0.0, 1e30, soft_max=1.0, active_if=(("wrap", "==", "clip"),)),
-     P("default_alpha", "float", 0.0, "alpha outside [0, 1] with wrap clip", 0.0, 1.0,
-       active_if=(("wrap", "==", "clip"),))),
-    _image, cache_token=_file_token))
+    type="image",
+    doc="An image texture (PNG or JPEG) sampled with MIP-mapped filtering. `source` is "
+        "required: a data:image/png;base64,... URI or a path relative to the graph's folder. "
+        "Use colorspace `srgb` for colour maps and `linear` for data maps (normals, roughness, "
+        "masks, heights). uv (0, 0) is the image's lower-left corner.",
+    category="texture",
+    inputs=(InputSpec(name="uv", socket="vector", default=None,
+                      doc="texture coordinates (x, y used); unconnected: the context uv. The "
+                          "context footprint is used for filtering either way"),),
+    outputs=(OutputSpec(name="color", socket="color", doc="RGB, linear"),
+             OutputSpec(name="alpha", socket="float", doc="alpha (1 when the image has none)"),
+             OutputSpec(name="r", socket="float", doc="red channel (packed maps)"),
+             OutputSpec(name="g", socket="float", doc="green channel"),
+             OutputSpec(name="b", socket="float", doc="blue channel"),
+             OutputSpec(name="a", socket="float", doc="alpha channel")),
+    params=(
+        ParamSpec(name="source", kind="file", default="",
+                  doc="data: URI or path relative to the graph folder (required)"),
+        ParamSpec(name="colorspace", kind="enum", default="srgb",
+                  doc="how the file's RGB is decoded: srgb (colour) or linear (data); alpha "
+                      "is always linear", choices=("srgb", "linear")),
+        ParamSpec(name="filter", kind="enum", default="trilinear",
+                  doc="nearest, bilinear (no MIP maps), trilinear (MIP-mapped) or anisotropic "
+                      "(several trilinear probes along the footprint)", choices=tuple(FILTERS)),
+        ParamSpec(name="wrap", kind="enum", default="repeat",
+                  doc="outside [0, 1]: repeat, clamp to the edge, mirror, or clip (use the "
+                      "default colour)", choices=tuple(WRAPS)),
+        ParamSpec(name="scale_u", kind="float", default=1.0, doc="repeats of the image along u",
+                  min=-1e4, max=1e4, soft_max=16.0),
+        ParamSpec(name="scale_v", kind="float", default=1.0, doc="repeats of the image along v",
+                  min=-1e4, max=1e4, soft_max=16.0),
+        ParamSpec(name="rotation", kind="float", default=0.0,
+                  doc="counter-clockwise rotation of the scaled uv", min=-360000.0,
+                  max=360000.0, unit="degrees", advanced=True),
+        ParamSpec(name="offset_u", kind="float", default=0.0,
+                  doc="shift along u after scale and rotation", min=-1e6, max=1e6,
+                  soft_max=1.0, unit="image widths"),
+        ParamSpec(name="offset_v", kind="float", default=0.0,
+                  doc="shift along v after scale and rotation", min=-1e6, max=1e6,
+                  soft_max=1.0, unit="image heights"),
+        # the border value is read only where clip leaves [0, 1] (or for a non-finite uv,
+        # which the validated params and the engine's +-1e30 input clamp never produce)
+        ParamSpec(name="default_color", kind="color", default=(0.0, 0.0, 0.0),
+                  doc="colour outside [0, 1] with wrap clip", min=0.0, max=1e30, soft_max=1.0,
+                  active_if=(("wrap", "==", "clip"),), advanced=True),
+        ParamSpec(name="default_alpha", kind="float", default=0.0,
+                  doc="alpha outside [0, 1] with wrap clip", min=0.0, max=1.0,
+                  active_if=(("wrap", "==", "clip"),), advanced=True)),
+    fn=_image, cache_token=_file_token))
 
 
 def _normalize(n: np.ndarray) -> np.ndarray:
@@ -124,18 +140,23 @@ def _normal_map(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "normal_map",
-    "Decode a tangent-space normal map: n = 2 c - 1 from colour c, x and y scaled by "
-    "`strength`, renormalised. Load the image with colorspace `linear`. DirectX maps store "
-    "green = -y.",
-    "texture",
-    (I("in", "color", (0.5, 0.5, 1.0), "encoded normal (N + 1) / 2, linear"),),
-    (O("normal", "vector", "unit tangent-space normal ((0, 0, 1) when degenerate)"),),
-    (P("strength", "float", 1.0, "scale of the x and y components (0 = flat)", 0.0, 100.0,
-       soft_max=4.0),
-     P("convention", "enum", "opengl", "green channel: opengl (+y up) or directx (+y down)",
-       choices=("opengl", "directx"), active_if=(("strength", "!=", 0.0),))),
-    _normal_map))
+    type="normal_map",
+    doc="Decode a tangent-space normal map: n = 2 c - 1 from colour c, x and y scaled by "
+        "`strength`, renormalised. Load the image with colorspace `linear`. DirectX maps store "
+        "green = -y.",
+    category="texture",
+    inputs=(InputSpec(name="in", socket="color", default=(0.5, 0.5, 1.0),
+                      doc="encoded normal (N + 1) / 2, linear"),),
+    outputs=(OutputSpec(name="normal", socket="vector",
+                        doc="unit tangent-space normal ((0, 0, 1) when degenerate)"),),
+    params=(
+        ParamSpec(name="strength", kind="float", default=1.0,
+                  doc="scale of the x and y components (0 = flat)", min=0.0, max=100.0,
+                  soft_max=4.0),
+        ParamSpec(name="convention", kind="enum", default="opengl",
+                  doc="green channel: opengl (+y up) or directx (+y down)",
+                  choices=("opengl", "directx"), active_if=(("strength", "!=", 0.0),))),
+    fn=_normal_map))
 
 
 def _height_to_normal(ctx, inputs, params):
@@ -153,14 +174,18 @@ def _height_to_normal(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "height_to_normal",
-    "Tangent-space normal of a height field by forward differences: slope = strength * "
-    "dh/duv (height units per uv unit; strength 1 means heights are in uv units), normal = "
-    "normalize(-dh/du, -dh/dv, 1).",
-    "texture",
-    (I("height", "float", 0.0, "height field (evaluated at the sample and at +step in u, v)"),),
-    (O("normal", "vector", "unit tangent-space normal"),),
-    (P("strength", "float", 1.0, "multiplies the slope", -100.0, 100.0, soft_max=10.0),
-     P("step", "float", 0.0, "difference step in uv; 0 = the sample footprint", 0.0, 1.0,
-       soft_max=0.05, unit="uv", active_if=(("strength", "!=", 0.0),))),
-    _height_to_normal, differential_inputs=("height",)))
+    type="height_to_normal",
+    doc="Tangent-space normal of a height field by forward differences: slope = strength * "
+        "dh/duv (height units per uv unit; strength 1 means heights are in uv units), normal = "
+        "normalize(-dh/du, -dh/dv, 1).",
+    category="texture",
+    inputs=(InputSpec(name="height", socket="float", default=0.0,
+                      doc="height field (evaluated at the sample and at +step in u, v)"),),
+    outputs=(OutputSpec(name="normal", socket="vector", doc="unit tangent-space normal"),),
+    params=(
+        ParamSpec(name="strength", kind="float", default=1.0, doc="multiplies the slope",
+                  min=-100.0, max=100.0, soft_max=10.0),
+        ParamSpec(name="step", kind="float", default=0.0,
+                  doc="difference step in uv; 0 = the sample footprint", min=0.0, max=1.0,
+                  soft_max=0.05, unit="uv", active_if=(("strength", "!=", 0.0),))),
+    fn=_height_to_normal, differential_inputs=("height",), differential_step="step"))

@@ -9,16 +9,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..spec import ParamSpec as P
+from ..spec import ParamSpec
 
+# scale_xyz, rotation and offset are ``advanced``: folded away by editors unless set
 TRANSFORM_PARAMS = (
-    P("scale", "float", 1.0, "uniform scale (frequency) applied to p", -1e6, 1e6,
-      soft_max=20.0, unit="1/unit"),
-    P("scale_xyz", "vector", (1.0, 1.0, 1.0), "per-axis scale", -1e6, 1e6),
-    P("rotation", "vector", (0.0, 0.0, 0.0), "Euler rotation (x, then y, then z)", -360000.0,
-      360000.0, unit="degrees"),
-    P("offset", "vector", (0.0, 0.0, 0.0), "translation added after scale and rotation",
-      -1e9, 1e9, unit="unit"),
+    ParamSpec(name="scale", kind="float", default=1.0,
+              doc="uniform scale (frequency) applied to p", min=-1e6, max=1e6, soft_max=20.0,
+              unit="1/unit"),
+    ParamSpec(name="scale_xyz", kind="vector", default=(1.0, 1.0, 1.0), doc="per-axis scale",
+              min=-1e6, max=1e6, advanced=True),
+    ParamSpec(name="rotation", kind="vector", default=(0.0, 0.0, 0.0),
+              doc="Euler rotation (x, then y, then z)", min=-360000.0, max=360000.0,
+              unit="degrees", advanced=True),
+    ParamSpec(name="offset", kind="vector", default=(0.0, 0.0, 0.0),
+              doc="translation added after scale and rotation", min=-1e9, max=1e9,
+              unit="unit", advanced=True),
 )
 
 

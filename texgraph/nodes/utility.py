@@ -10,10 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..channels import LUMA
-from ..spec import InputSpec as I
-from ..spec import NodeSpec, register
-from ..spec import OutputSpec as O
-from ..spec import ParamSpec as P
+from ..spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
 from .transform import TRANSFORM_PARAMS, apply_transform
 
 F32 = np.float32
@@ -31,11 +28,15 @@ def _const(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "constant", "A uniform value: `value` (float) and `color` (linear RGB).", "input",
-    (), (O("value", "float", "the float param"), O("color", "color", "the colour param")),
-    (P("value", "float", 0.0, "constant float value", -BIG, BIG, soft_max=1.0),
-     P("color", "color", (1.0, 1.0, 1.0), "constant colour, linear RGB", 0.0, BIG)),
-    _const))
+    type="constant", doc="A uniform value: `value` (float) and `color` (linear RGB).",
+    category="input", inputs=(),
+    outputs=(OutputSpec(name="value", socket="float", doc="the float param"),
+             OutputSpec(name="color", socket="color", doc="the colour param")),
+    params=(ParamSpec(name="value", kind="float", default=0.0, doc="constant float value",
+                      min=-BIG, max=BIG, soft_max=1.0),
+            ParamSpec(name="color", kind="color", default=(1.0, 1.0, 1.0),
+                      doc="constant colour, linear RGB", min=0.0, max=BIG)),
+    fn=_const))
 
 
 def _uv(ctx, inputs, params):
@@ -46,9 +47,12 @@ def _uv(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "uv", "Texture coordinates of each sample (v points up).", "input", (),
-    (O("u", "float", "u coordinate"), O("v", "float", "v coordinate"),
-     O("uv", "vector", "(u, v, 0)")), (), _uv))
+    type="uv", doc="Texture coordinates of each sample (v points up).", category="input",
+    inputs=(),
+    outputs=(OutputSpec(name="u", socket="float", doc="u coordinate"),
+             OutputSpec(name="v", socket="float", doc="v coordinate"),
+             OutputSpec(name="uv", socket="vector", doc="(u, v, 0)")),
+    params=(), fn=_uv))
 
 
 def _position(ctx, inputs, params):
@@ -58,21 +62,28 @@ def _position(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "position", "Object-space position p of each sample (a bake uses p = (u, v, 0)).", "input",
-    (), (O("p", "vector", "position"), O("x", "float", "x"), O("y", "float", "y"),
-         O("z", "float", "z")), (), _position))
+    type="position", doc="Object-space position p of each sample (a bake uses p = (u, v, 0)).",
+    category="input", inputs=(),
+    outputs=(OutputSpec(name="p", socket="vector", doc="position"),
+             OutputSpec(name="x", socket="float", doc="x"),
+             OutputSpec(name="y", socket="float", doc="y"),
+             OutputSpec(name="z", socket="float", doc="z")),
+    params=(), fn=_position))
 
 
 def _time(ctx, inputs, params):
     return {"t": np.full(ctx.n, ctx.time * params["speed"] + params["offset"], F32)}
 
 
+# time-dependent whenever speed is non-zero (the default 1): speed ``animates``
 register(NodeSpec(
-    "time", "Context time scaled: t = time * speed + offset.", "input", (),
-    (O("t", "float", "scaled time"),),
-    (P("speed", "float", 1.0, "time multiplier", -1e6, 1e6, unit="1/s"),
-     P("offset", "float", 0.0, "added after scaling", -1e9, 1e9, unit="s")),
-    _time, time_dependent=lambda params: params["speed"] != 0.0))
+    type="time", doc="Context time scaled: t = time * speed + offset.", category="input",
+    inputs=(), outputs=(OutputSpec(name="t", socket="float", doc="scaled time"),),
+    params=(ParamSpec(name="speed", kind="float", default=1.0, doc="time multiplier",
+                      min=-1e6, max=1e6, unit="1/s", animates=True),
+            ParamSpec(name="offset", kind="float", default=0.0, doc="added after scaling",
+                      min=-1e9, max=1e9, unit="s", advanced=True)),
+    fn=_time))
 
 
 MATH_OPS = ("add", "subtract", "multiply", "divide", "power", "minimum", "maximum", "abs",
@@ -137,15 +148,18 @@ def math_op(op: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 register(NodeSpec(
-    "math", "Float math `a op b` (unary ops use a). Division, modulo, power, sqrt and log "
-    "are total: see `op`.", "math",
-    (I("a", "float", 0.0, "first operand"),
-     I("b", "float", 0.0, "second operand (unary ops ignore it)",
-       active_if=(("op", "in", BINARY_OPS),))),
-    (O("value", "float", "result"),),
-    (P("op", "enum", "add", "the operation; divide/modulo by 0 give 0, power is |a|^b, "
-       "sqrt/log of values <= 0 give 0, exp clamps at e^80", choices=MATH_OPS),),
-    lambda ctx, inputs, params: {"value": math_op(params["op"], inputs["a"], inputs["b"])}))
+    type="math", doc="Float math `a op b` (unary ops use a). Division, modulo, power, sqrt and "
+                     "log are total: see `op`.",
+    category="math",
+    inputs=(InputSpec(name="a", socket="float", default=0.0, doc="first operand"),
+            InputSpec(name="b", socket="float", default=0.0,
+                      doc="second operand (unary ops ignore it)",
+                      active_if=(("op", "in", BINARY_OPS),))),
+    outputs=(OutputSpec(name="value", socket="float", doc="result"),),
+    params=(ParamSpec(name="op", kind="enum", default="add",
+                      doc="the operation; divide/modulo by 0 give 0, power is |a|^b, sqrt/log "
+                          "of values <= 0 give 0, exp clamps at e^80", choices=MATH_OPS),),
+    fn=lambda ctx, inputs, params: {"value": math_op(params["op"], inputs["a"], inputs["b"])}))
 
 
 def _clamp(ctx, inputs, params):
@@ -156,10 +170,14 @@ def _clamp(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "clamp", "Clamp a float to [min, max] (swapped if min > max).", "math",
-    (I("value", "float", 0.0, "value to clamp"),), (O("value", "float", "clamped value"),),
-    (P("min", "float", 0.0, "lower bound", -BIG, BIG, soft_max=1.0),
-     P("max", "float", 1.0, "upper bound", -BIG, BIG, soft_max=1.0)), _clamp))
+    type="clamp", doc="Clamp a float to [min, max] (swapped if min > max).", category="math",
+    inputs=(InputSpec(name="value", socket="float", default=0.0, doc="value to clamp"),),
+    outputs=(OutputSpec(name="value", socket="float", doc="clamped value"),),
+    params=(ParamSpec(name="min", kind="float", default=0.0, doc="lower bound", min=-BIG,
+                      max=BIG, soft_max=1.0),
+            ParamSpec(name="max", kind="float", default=1.0, doc="upper bound", min=-BIG,
+                      max=BIG, soft_max=1.0)),
+    fn=_clamp))
 
 
 def remap(x, in_min, in_max, out_min, out_max, gamma, clamp):
@@ -178,24 +196,36 @@ def remap(x, in_min, in_max, out_min, out_max, gamma, clamp):
 
 
 register(NodeSpec(
-    "remap", "Levels: map [in_min, in_max] to [out_min, out_max] with a gamma.", "math",
-    (I("value", "float", 0.0, "value to remap"),), (O("value", "float", "remapped value"),),
-    (P("in_min", "float", -1.0, "input value mapped to out_min", -BIG, BIG, soft_max=1.0),
-     P("in_max", "float", 1.0, "input value mapped to out_max", -BIG, BIG, soft_max=1.0),
-     P("out_min", "float", 0.0, "output for in_min", -BIG, BIG, soft_max=1.0),
-     P("out_max", "float", 1.0, "output for in_max", -BIG, BIG, soft_max=1.0),
-     P("gamma", "float", 1.0, "midtone gamma (>1 brightens)", 0.01, 100.0, soft_max=4.0),
-     P("clamp", "bool", True, "clamp to the output range")),
-    lambda ctx, inputs, params: {"value": remap(
+    type="remap", doc="Levels: map [in_min, in_max] to [out_min, out_max] with a gamma.",
+    category="math",
+    inputs=(InputSpec(name="value", socket="float", default=0.0, doc="value to remap"),),
+    outputs=(OutputSpec(name="value", socket="float", doc="remapped value"),),
+    params=(ParamSpec(name="in_min", kind="float", default=-1.0,
+                      doc="input value mapped to out_min", min=-BIG, max=BIG, soft_max=1.0),
+            ParamSpec(name="in_max", kind="float", default=1.0,
+                      doc="input value mapped to out_max", min=-BIG, max=BIG, soft_max=1.0),
+            ParamSpec(name="out_min", kind="float", default=0.0, doc="output for in_min",
+                      min=-BIG, max=BIG, soft_max=1.0),
+            ParamSpec(name="out_max", kind="float", default=1.0, doc="output for in_max",
+                      min=-BIG, max=BIG, soft_max=1.0),
+            ParamSpec(name="gamma", kind="float", default=1.0,
+                      doc="midtone gamma (>1 brightens)", min=0.01, max=100.0, soft_max=4.0),
+            ParamSpec(name="clamp", kind="bool", default=True,
+                      doc="clamp to the output range")),
+    fn=lambda ctx, inputs, params: {"value": remap(
         inputs["value"], params["in_min"], params["in_max"], params["out_min"],
         params["out_max"], params["gamma"], params["clamp"])}))
 
 
 register(NodeSpec(
-    "invert", "1 - x, for a float (`value`) and for a colour (`color`).", "math",
-    (I("value", "float", 0.0, "float to invert"), I("color", "color", 0.0, "colour to invert")),
-    (O("value", "float", "1 - value"), O("color", "color", "1 - color per channel")), (),
-    lambda ctx, inputs, params: {"value": (1.0 - inputs["value"]).astype(F32, copy=False),
+    type="invert", doc="1 - x, for a float (`value`) and for a colour (`color`).",
+    category="math",
+    inputs=(InputSpec(name="value", socket="float", default=0.0, doc="float to invert"),
+            InputSpec(name="color", socket="color", default=0.0, doc="colour to invert")),
+    outputs=(OutputSpec(name="value", socket="float", doc="1 - value"),
+             OutputSpec(name="color", socket="color", doc="1 - color per channel")),
+    params=(),
+    fn=lambda ctx, inputs, params: {"value": (1.0 - inputs["value"]).astype(F32, copy=False),
                                  "color": (1.0 - inputs["color"]).astype(F32, copy=False)}))
 
 
@@ -208,11 +238,14 @@ def _mix(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "mix", "Linear interpolation a + factor * (b - a).", "color",
-    (I("a", "color", 0.0, "colour at factor 0"), I("b", "color", 1.0, "colour at factor 1"),
-     I("factor", "float", 0.5, "interpolation factor")),
-    (O("color", "color", "mixed colour"),),
-    (P("clamp_factor", "bool", True, "clamp factor to [0, 1]"),), _mix))
+    type="mix", doc="Linear interpolation a + factor * (b - a).", category="color",
+    inputs=(InputSpec(name="a", socket="color", default=0.0, doc="colour at factor 0"),
+            InputSpec(name="b", socket="color", default=1.0, doc="colour at factor 1"),
+            InputSpec(name="factor", socket="float", default=0.5, doc="interpolation factor")),
+    outputs=(OutputSpec(name="color", socket="color", doc="mixed colour"),),
+    params=(ParamSpec(name="clamp_factor", kind="bool", default=True,
+                      doc="clamp factor to [0, 1]"),),
+    fn=_mix))
 
 
 def color_ramp(t: np.ndarray, stops, interpolation: str) -> np.ndarray:
@@ -243,14 +276,17 @@ def _ramp(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "color_ramp", "Map a float to a colour through sorted stops.", "color",
-    (I("t", "float", 0.0, "position along the ramp (0..1)"),),
-    (O("color", "color", "ramp colour"), O("value", "float", "luminance of the ramp colour")),
-    (P("stops", "stops", [[0.0, [0.0, 0.0, 0.0]], [1.0, [1.0, 1.0, 1.0]]],
-       "[[position 0..1, [r, g, b]], ...] in linear RGB; sorted by position"),
-     P("interpolation", "enum", "linear", "between stops", choices=("linear", "constant",
-                                                                      "smooth"))),
-    _ramp))
+    type="color_ramp", doc="Map a float to a colour through sorted stops.", category="color",
+    inputs=(InputSpec(name="t", socket="float", default=0.0,
+                      doc="position along the ramp (0..1)"),),
+    outputs=(OutputSpec(name="color", socket="color", doc="ramp colour"),
+             OutputSpec(name="value", socket="float", doc="luminance of the ramp colour")),
+    params=(ParamSpec(name="stops", kind="stops",
+                      default=[[0.0, [0.0, 0.0, 0.0]], [1.0, [1.0, 1.0, 1.0]]],
+                      doc="[[position 0..1, [r, g, b]], ...] in linear RGB; sorted by position"),
+            ParamSpec(name="interpolation", kind="enum", default="linear", doc="between stops",
+                      choices=("linear", "constant", "smooth"))),
+    fn=_ramp))
 
 
 def _combine(ctx, inputs, params):
@@ -259,11 +295,13 @@ def _combine(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "combine", "Build a colour / vector from three floats.", "convert",
-    (I("r", "float", 0.0, "first component"), I("g", "float", 0.0, "second component"),
-     I("b", "float", 0.0, "third component")),
-    (O("color", "color", "(r, g, b)"), O("vector", "vector", "(r, g, b) as a vector")), (),
-    _combine))
+    type="combine", doc="Build a colour / vector from three floats.", category="convert",
+    inputs=(InputSpec(name="r", socket="float", default=0.0, doc="first component"),
+            InputSpec(name="g", socket="float", default=0.0, doc="second component"),
+            InputSpec(name="b", socket="float", default=0.0, doc="third component")),
+    outputs=(OutputSpec(name="color", socket="color", doc="(r, g, b)"),
+             OutputSpec(name="vector", socket="vector", doc="(r, g, b) as a vector")),
+    params=(), fn=_combine))
 
 
 def _separate(ctx, inputs, params):
@@ -273,10 +311,13 @@ def _separate(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "separate", "Split a colour into r, g, b and a vector into x, y, z.", "convert",
-    (I("color", "color", 0.0, "colour to split"), I("vector", "vector", 0.0, "vector to split")),
-    (O("r", "float", "red"), O("g", "float", "green"), O("b", "float", "blue"),
-     O("x", "float", "x"), O("y", "float", "y"), O("z", "float", "z")), (), _separate))
+    type="separate", doc="Split a colour into r, g, b and a vector into x, y, z.",
+    category="convert",
+    inputs=(InputSpec(name="color", socket="color", default=0.0, doc="colour to split"),
+            InputSpec(name="vector", socket="vector", default=0.0, doc="vector to split")),
+    outputs=tuple(OutputSpec(name=name, socket="float", doc=doc) for name, doc in (
+        ("r", "red"), ("g", "green"), ("b", "blue"), ("x", "x"), ("y", "y"), ("z", "z"))),
+    params=(), fn=_separate))
 
 
 def _transform(ctx, inputs, params):
@@ -285,6 +326,9 @@ def _transform(ctx, inputs, params):
 
 
 register(NodeSpec(
-    "transform", "Transform 3-D coordinates: p' = R(rotation) (p * scale) + offset.",
-    "vector", (I("p", "vector", None, "coordinates (default: the context position)"),),
-    (O("p", "vector", "transformed coordinates"),), TRANSFORM_PARAMS, _transform))
+    type="transform", doc="Transform 3-D coordinates: p' = R(rotation) (p * scale) + offset.",
+    category="vector",
+    inputs=(InputSpec(name="p", socket="vector", default=None,
+                      doc="coordinates (default: the context position)"),),
+    outputs=(OutputSpec(name="p", socket="vector", doc="transformed coordinates"),),
+    params=TRANSFORM_PARAMS, fn=_transform))

@@ -231,6 +231,14 @@ class Scene(_Model):
     def base_dir(self) -> str | None:
         return self._base_dir
 
+    def image_sources(self) -> list[tuple[str, str]]:
+        """(field path below the scene, source) of each image the scene names: the
+        environment's ``image`` (a data: URI or a file name), for a service to check."""
+        env = self.environment
+        if isinstance(env, _ImageEnv) and env.image is not None:
+            return [("environment.image", env.image)]
+        return []
+
     def background_rgb(self) -> tuple[float, float, float] | None:
         """The constant background, or None when the environment is drawn behind."""
         if self.background is not None:

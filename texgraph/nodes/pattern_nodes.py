@@ -1,0 +1,274 @@
+"""Pattern nodes: wood, marble, checker, gradient, bricks.
+
+They follow the shared conventions of texgraph.nodes.noise_nodes (input ``p``, the
+transform, ``speed``, ``seed``, ``antialias``). With ``antialias`` auto: checker and bricks
+return the exact mean of the pattern over the footprint box (per-axis widths
+max(|M dp/dx|, |M dp/dy|) from the context's uv differentials and tangents, M the
+transform); gradient and wood box-filter their periodic profile (sawtooth, ring cosine) over
+the footprint; marble box-filters its vein sine over the pixel's two screen axes with the
+phase taken as linear across it, plus the turbulence's phase spread (kernels/pattern.py
+``marble``). Wood's seed and speed carry no ``active_if``: they act through the distortion
+fBm or the grain (an "or"). Wood and marble cost their octaves per sample.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..kernels import noise as kn
+from ..kernels import pattern as kp
+from ..kernels.lowlevel import readonly as ro
+from ..kernels.parallel import run
+from ..spec import NodeSpec, OutputSpec, ParamSpec, register, when
+from .noise_nodes import (
+    F32,
+    NO_FOOTPRINT,
+    P_INPUT,
+    affine,
+    animated,
+    footprint,
+    fractal,
+    points,
+    transform_params,
+)
+from .params import AA, GAIN, LACUNARITY, OCTAVES, SEED, SPEED, octave_cost
+from .transform import transform_matrix
+
+_QLIM = 1e15  # pattern-space clamp (the pattern kernels clamp there too); NaN reads as 0
+
+
+def _q(ctx, inputs, params) -> np.ndarray:
+    """Pattern-space points (N, 3) float64, finite."""
+    p = np.clip(np.nan_to_num(points(ctx, inputs), nan=0.0), -_QLIM, _QLIM)
+    q = p @ transform_matrix(params).T + np.asarray(params["offset"], np.float64)
+    return np.ascontiguousarray(np.clip(q, -_QLIM, _QLIM))
+
+
+def _box(ctx, params) -> np.ndarray:
+    """Per-axis footprint box widths (N, 3) float64 in pattern space (zeros when off); a
+    read-only broadcast of one row when that row stands for all (off, or a uniform
+    footprint: a bake)."""
+    if params["antialias"] == "off":
+        return np.broadcast_to(np.zeros((1, 3)), (ctx.n, 3))
+    rows = slice(0, 1) if ctx.footprint_uniform else slice(None)
+    m = transform_matrix(params)
+    dx = ctx.duv_dx[rows].astype(np.float64)
+    dy = ctx.duv_dy[rows].astype(np.float64)
+    du, dv = ctx.dpdu[rows].astype(np.float64), ctx.dpdv[rows].astype(np.float64)
+    dpdx = (du * dx[:, :1] + dv * dx[:, 1:]) @ m.T
+    dpdy = (du * dy[:, :1] + dv * dy[:, 1:]) @ m.T
+    box = np.ascontiguousarray(np.minimum(np.maximum(np.abs(dpdx), np.abs(dpdy)), 1e30))
+    return np.broadcast_to(box, (ctx.n, 3)) if ctx.footprint_uniform else box
+
+
+def _box_arg(box: np.ndarray) -> np.ndarray:
+    """``_box`` as the pattern kernels take it: (N, 3), or one contiguous row (1, 3) for a
+    broadcast (one specialisation per kernel, nothing expanded)."""
+    return ro(np.ascontiguousarray(box[:1] if box.strides[0] == 0 else box))
+
+
+# --- wood --------------------------------------------------------------------------------
+
+def _wood(ctx, inputs, params):
+    q = _q(ctx, inputs, params)
+    n = q.shape[0]
+    fw = footprint(ctx, params)
+    ns, gs = params["noise_scale"], params["grain_scale"]
+    ident = np.hstack([np.eye(3), np.zeros((3, 1))])
+    d = fractal(ctx, q, ident * ns, footprint(ctx, params, ns), params, kn.FBM,
+                params["octaves"])
+    grain = fractal(ctx, q, ident * np.array([[gs / 20.0], [gs], [gs]]),
+                    footprint(ctx, params, gs), params, kn.FBM, 2.0)
+    r = np.hypot(q[:, 1], q[:, 2]) + params["distortion"] * d.astype(np.float64)
+    t = 2.0 * np.pi * params["rings"] * r
+    # the ring cosine box-filtered over the footprint: sin(x) / x, x = half the phase width
+    k = 1.0 if fw is NO_FOOTPRINT else np.sinc(params["rings"] * fw.astype(np.float64))
+    ring = 0.5 - 0.5 * np.cos(t) * k
+    v = np.clip(ring + params["grain"] * grain.astype(np.float64), 0.0, 1.0)
+    return {"value": v.astype(F32).reshape(n)}
+
+
+register(NodeSpec(
+    type="wood",
+    doc="Wood rings: r = distance from the pattern-space x axis, perturbed by fBm; value "
+        "0.5 - 0.5 cos(2 pi rings r) plus fine grain streaks along the axis, in [0, 1].",
+    category="pattern", inputs=P_INPUT,
+    outputs=(OutputSpec(name="value", socket="float",
+                        doc="ring pattern in [0, 1] (0 = early wood)"),),
+    params=(
+        ParamSpec(name="rings", kind="float", default=8.0, doc="rings per pattern unit of radius",
+                  min=0.0, max=1e4, soft_max=40.0, unit="1/unit"),
+        ParamSpec(name="distortion", kind="float", default=0.1,
+                  doc="how far the fBm moves the rings", min=0.0, max=100.0, soft_max=1.0,
+                  unit="pattern units", active_if=(("octaves", ">", 0.0),)),
+        ParamSpec(name="noise_scale", kind="float", default=2.0,
+                  doc="frequency of the distortion fBm", min=0.0, max=1e4, soft_max=20.0,
+                  unit="1/unit", active_if=(("distortion", "!=", 0.0), ("octaves", ">", 0.0))),
+        dataclasses.replace(OCTAVES, default=3.0, active_if=(("distortion", "!=", 0.0),)),
+        ParamSpec(name="grain", kind="float", default=0.1, doc="strength of the grain streaks",
+                  min=0.0, max=1.0),
+        ParamSpec(name="grain_scale", kind="float", default=40.0,
+                  doc="frequency of the grain across the axis (20x lower along it)",
+                  min=0.0, max=1e5, soft_max=200.0, unit="1/unit",
+                  active_if=(("grain", "!=", 0.0),)),
+        *transform_params(1.0), SPEED, SEED, AA),
+    fn=_wood, cost=octave_cost))
+
+
+# --- marble ------------------------------------------------------------------------------
+
+def _marble(ctx, inputs, params):
+    p = points(ctx, inputs)
+    n = p.shape[0]
+    d = np.asarray(params["direction"], np.float64)
+    norm = np.linalg.norm(d)
+    d = d / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
+    xf = affine(params)
+    lin = np.append(d @ xf[:, :3], d @ xf[:, 3])
+    fw = footprint(ctx, params, MARBLE_CUT)
+    turb = fractal(ctx, p, xf, fw, params, kn.TURBULENCE, params["octaves"],
+                   params["lacunarity"], params["gain"])
+    moving = animated(params)
+    var_abs = (kn.SQ_MEAN4 - kn.ABS_MEAN4 ** 2) if moving else (kn.SQ_MEAN3 - kn.ABS_MEAN3 ** 2)
+    lac, gain = float(params["lacunarity"]), float(params["gain"])
+    rows, uniform = _differentials(ctx, fw)
+    out = np.empty(n, F32)
+    run(kp.marble, n, ro(p), ro(lin), ro(turb), float(params["frequency"]),
+        float(params["amplitude"]), fw is not NO_FOOTPRINT, *rows, uniform,
+        ro(np.ascontiguousarray(xf[:, :3])), 1.0 / np.log2(lac), float(params["octaves"]),
+        gain * gain, (gain * lac) ** 2, float(var_abs), GRAD2_4 if moving else GRAD2_3, out)
+    return {"value": out}
+
+
+def _differentials(ctx, fw):
+    """(fw, duv_dx, duv_dy, dpdu, dpdv) as read-only contiguous flat float32 arrays, and
+    whether they hold one sample for all: a bake's broadcast constants, or antialias off
+    (the kernel reads none of them). Nothing is expanded to N rows then."""
+    fields = (ctx.duv_dx, ctx.duv_dy, ctx.dpdu, ctx.dpdv)
+    uniform = fw is NO_FOOTPRINT or ctx.footprint_uniform  # else footprint gave (N,) values
+    if uniform:
+        fields = tuple(a[:1] for a in fields)
+    return tuple(ro(np.ascontiguousarray(a, F32).reshape(-1)) for a in (fw, *fields)), uniform
+
+
+# Band-limited marble (kernels/pattern.py ``marble``): the vein sine is box-filtered over the
+# pixel with the phase taken as linear across it, plus a Gaussian spread for the turbulence
+# octaves the footprint drops and for the phase slope of the kept ones. E|grad noise|^2 at
+# unit frequency, measured over 1e6 points (3-D; 4-D: the xyz part):
+GRAD2_3, GRAD2_4 = 1.50, 1.45
+# The turbulence inside the sine is cut one octave (lacunarity 2) earlier than the fractal
+# nodes': measured against 256 spp references on planes and spheres (docs/accuracy.md) the
+# filtered phase spread is closer than the octaves between, and it is cheaper.
+MARBLE_CUT = 2.0
+
+
+register(NodeSpec(
+    type="marble",
+    doc="Marble veins: 0.5 + 0.5 sin(frequency (q . direction) + amplitude turbulence(q)), "
+        "in [0, 1].",
+    category="pattern", inputs=P_INPUT,
+    outputs=(OutputSpec(name="value", socket="float", doc="vein pattern in [0, 1]"),),
+    params=(
+        ParamSpec(name="frequency", kind="float", default=5.0,
+                  doc="vein frequency along the direction", min=0.0, max=1e4, soft_max=50.0,
+                  unit="radians/unit"),
+        ParamSpec(name="direction", kind="vector", default=(1.0, 0.0, 0.0),
+                  doc="direction across the veins (normalised; zero means x)", min=-1e6,
+                  max=1e6, active_if=(("frequency", "!=", 0.0),), advanced=True),
+        ParamSpec(name="amplitude", kind="float", default=4.0,
+                  doc="how strongly turbulence bends the veins", min=0.0, max=1e4,
+                  soft_max=20.0, unit="radians", active_if=(("octaves", ">", 0.0),)),
+        *when((OCTAVES,), ("amplitude", "!=", 0.0)),
+        *when((LACUNARITY, GAIN), ("amplitude", "!=", 0.0), ("octaves", ">", 0.0)),
+        *transform_params(3.0),
+        *when((SPEED, SEED), ("amplitude", "!=", 0.0), ("octaves", ">", 0.0)), AA),
+    fn=_marble, cost=octave_cost))
+
+
+# --- checker, gradient, bricks -----------------------------------------------------------
+
+def _checker(ctx, inputs, params):
+    q = _q(ctx, inputs, params)
+    out = np.empty(q.shape[0], F32)
+    run(kp.checker3, q.shape[0], ro(q), _box_arg(_box(ctx, params)), out)
+    return {"value": out}
+
+
+register(NodeSpec(
+    type="checker",
+    doc="3-D checkerboard of unit cells in pattern space: 1 where floor(x) + floor(y) + "
+        "floor(z) is even, else 0 (a bake sees the z = 0 plane: a 2-D checker). antialias "
+        "auto returns the exact box-filtered coverage.",
+    category="pattern", inputs=P_INPUT,
+    outputs=(OutputSpec(name="value", socket="float",
+                        doc="1 on even cells, 0 on odd ones (fractional when filtered)"),),
+    params=(*transform_params(8.0), AA), fn=_checker))
+
+
+_KINDS = ("linear", "radial", "spherical", "angular")
+_REPEATS = ("clamp", "repeat", "mirror")
+
+
+def _gradient(ctx, inputs, params):
+    q = _q(ctx, inputs, params)
+    fw = footprint(ctx, params)
+    w = np.zeros(q.shape[0]) if fw is NO_FOOTPRINT else np.broadcast_to(fw.astype(np.float64),
+                                                                        (q.shape[0],))
+    out = np.empty(q.shape[0], F32)
+    run(kp.gradient, q.shape[0], ro(q), ro(np.ascontiguousarray(w)), _KINDS.index(params["kind"]),
+        _REPEATS.index(params["repeat"]), out)
+    return {"value": out}
+
+
+register(NodeSpec(
+    type="gradient",
+    doc="A ramp t in pattern space: linear t = q.x, radial t = |q.xy|, spherical t = |q|, "
+        "angular t = atan2(q.y, q.x) / 2 pi + 0.5; then clamped, repeated (sawtooth) or "
+        "mirrored (triangle) into [0, 1].",
+    category="pattern", inputs=P_INPUT,
+    outputs=(OutputSpec(name="value", socket="float", doc="ramp value in [0, 1]"),),
+    params=(ParamSpec(name="kind", kind="enum", default="linear", doc="ramp shape",
+                      choices=_KINDS),
+            ParamSpec(name="repeat", kind="enum", default="clamp",
+                      doc="what happens outside [0, 1] (angular always wraps)",
+                      choices=_REPEATS, active_if=(("kind", "!=", "angular"),)),
+            *transform_params(1.0), AA),
+    fn=_gradient))
+
+
+def _bricks(ctx, inputs, params):
+    q = _q(ctx, inputs, params)
+    n = q.shape[0]
+    mask, bid = np.empty(n, F32), np.empty(n, F32)
+    run(kp.bricks, n, ro(q), _box_arg(_box(ctx, params)), float(params["brick_width"]),
+        float(params["brick_height"]), float(params["mortar_width"]), float(params["row_shift"]),
+        int(params["seed"]), mask, bid)
+    return {"mask": mask, "mortar": (1.0 - mask).astype(F32), "id": bid}
+
+
+register(NodeSpec(
+    type="bricks",
+    doc="Running-bond bricks in the pattern-space xy plane; row k is shifted by "
+        "k * row_shift brick widths. antialias auto returns the exact box-filtered coverage.",
+    category="pattern", inputs=P_INPUT,
+    outputs=(OutputSpec(name="mask", socket="float",
+                        doc="1 on bricks, 0 on mortar (fractional when filtered)"),
+             OutputSpec(name="mortar", socket="float", doc="1 - mask"),
+             OutputSpec(name="id", socket="float",
+                        doc="id of the brick under the sample centre, uniform in [0, 1)")),
+    params=(
+        ParamSpec(name="brick_width", kind="float", default=1.0,
+                  doc="brick length along x (including one mortar line)", min=1e-6, max=1e6,
+                  soft_max=4.0, unit="pattern units"),
+        ParamSpec(name="brick_height", kind="float", default=0.5,
+                  doc="brick height along y (including one mortar line)", min=1e-6, max=1e6,
+                  soft_max=4.0, unit="pattern units"),
+        ParamSpec(name="mortar_width", kind="float", default=0.05, doc="mortar line width",
+                  min=0.0, max=1e6, soft_max=0.5, unit="pattern units"),
+        ParamSpec(name="row_shift", kind="float", default=0.5,
+                  doc="shift of each row relative to the one below", min=-1e3, max=1e3,
+                  soft_max=1.0, unit="brick widths"),
+        *transform_params(4.0), SEED, AA),
+    fn=_bricks))

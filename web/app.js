@@ -11,7 +11,6 @@ const TIME_MAX = 10;
 
 const state = {
   registry: new Map(),
-  blendModes: ["normal"],
   graph: null,
   name: "graph",
   time: 0,
@@ -26,9 +25,6 @@ const bakeReq = new Latest();
 async function init() {
   const [nodes, examples] = await Promise.all([getJSON("/api/nodes"), getJSON("/api/examples")]);
   for (const spec of nodes.nodes) state.registry.set(spec.type, spec);
-  const blend = state.registry.get("blend");
-  const mode = blend && blend.params.find((p) => p.name === "mode");
-  if (mode && mode.choices) state.blendModes = mode.choices;
 
   const picker = $("#example");
   picker.replaceChildren(...examples.examples.map((ex) => {
@@ -72,23 +68,31 @@ function setGraph(graph, name, { keepText = false } = {}) {
   state.name = name || (graph && graph.name) || "graph";
   $("#graph-name").textContent = graph && typeof graph.name === "string" ? graph.name : "";
   const count = buildNodes($("#nodes"), graph, state.registry, {
-    onParam: setParam, onJump: jumpTo, blendModes: state.blendModes });
+    onParam: setParam, onJump: jumpTo });
   $("#node-count").textContent = `(${count})`;
   $("#animated").hidden = !isAnimated(graph);
   if (!keepText) writeJSON();
   refreshNow();
 }
 
+/** Whether a node depends on time, as its declaration says: a param declared `animates` is
+ * non-zero (set or by default) and its active_if holds (e.g. perlin's speed needs dims 4d);
+ * a node with a rule of its own ("custom") counts as animated. */
+export function nodeAnimates(spec, node) {
+  if (!spec || !node) return false;
+  if (spec.time_dependent === "custom") return true;
+  const params = (node.params && typeof node.params === "object" && node.params) || {};
+  return spec.params.some((p) => {
+    if (!p.animates) return false;
+    const v = p.name in params ? params[p.name] : p.default;
+    return typeof v === "number" && v !== 0
+      && failingConditions(p.active_if, params, spec).length === 0;
+  });
+}
+
 function isAnimated(graph) {
   const nodes = graph && graph.nodes && typeof graph.nodes === "object" ? graph.nodes : {};
-  const active = (n, k) => {  // a speed whose active_if fails (perlin not 4d) animates nothing
-    const spec = state.registry.get(n.type);
-    const decl = spec && spec.params.find((p) => p.name === k);
-    return !decl || failingConditions(decl.active_if, n.params || {}, spec).length === 0;
-  };
-  return Object.values(nodes).some((n) => n && (n.type === "time" ||
-    Object.entries(n.params || {}).some(([k, v]) => /speed|evolution|velocity/.test(k) && v &&
-                                        active(n, k))));
+  return Object.values(nodes).some((n) => n && nodeAnimates(state.registry.get(n.type), n));
 }
 
 function setParam(nodeId, name, value) {

@@ -1,16 +1,16 @@
 // Node cards with controls generated from the registry (GET /api/nodes):
 // sliders for ranged numbers (soft_max when present), colour pickers (linear <-> sRGB),
-// selects for enums, seed fields, colour-ramp stops and layer stacks.
-// A param or input whose declared `active_if` conditions (all of [{param, op, value}] must
-// hold) do not hold for the node's current params has no effect: it is dimmed (still
-// editable) with a tooltip naming what it depends on.
+// selects for enums, seed fields, text fields for strings and files (a file can also be
+// embedded as a data: URI), colour-ramp stops and stacks (one row per entry, a control per
+// declared entry field). Params declared `advanced` are folded under "more" unless the graph
+// sets them. A param or input whose declared `active_if` conditions (all of
+// [{param, op, value}] must hold) do not hold for the node's current params has no effect:
+// it is dimmed (still editable) with a tooltip naming what it depends on.
+// Nothing here knows a node or param by name: the declarations say it all.
 
 import { hexToLinear, isHdr, linearToHex, stopsGradient } from "./color.js";
 
 const HUGE = 1e6; // bounds beyond this are "unbounded" for a slider
-// Params shown folded under "more" unless the graph sets them.
-const ADVANCED = new Set(["scale_xyz", "rotation", "offset", "antialias", "period", "direction",
-                          "default_color", "default_alpha"]);
 
 function el(tag, attrs = {}, ...children) {
   const e = document.createElement(tag);
@@ -120,13 +120,15 @@ function seedControl(value, set) {
   return [box, dice];
 }
 
+/** A text field; a `file` param also gets an "embed" button (the file as a data: URI). */
 function stringControl(p, value, set) {
-  const isData = typeof value === "string" && value.startsWith("data:");
+  const isFile = p.kind === "file";
+  const isData = isFile && typeof value === "string" && value.startsWith("data:");
   const box = el("input", { type: "text", value: isData ? "" : (value ?? ""),
                             placeholder: isData ? `embedded image (${Math.round(value.length
-                              * 0.75 / 1024)} KB)` : "texture name" });
+                              * 0.75 / 1024)} KB)` : isFile ? "texture name" : "" });
   box.addEventListener("change", () => set(box.value));
-  if (p.name !== "source") return [box];
+  if (!isFile) return [box];
   const file = el("input", { type: "file", accept: "image/png,image/jpeg", hidden: "" });
   file.addEventListener("change", () => {
     const f = file.files[0];
@@ -168,38 +170,69 @@ function stopsControl(value, set) {
   return [wrap];
 }
 
-function stackControl(value, set, modes) {
-  const layers = (Array.isArray(value) ? value : []).map((l) => ({ ...l }));
+/** A placeholder literal for a new entry's required input field. */
+function blankLiteral(socket) {
+  return socket === "float" ? 1 : [1, 1, 1];
+}
+
+/** One control for an entry field: a text box for an input (a link or a literal; empty
+ * removes an optional one), a select for an enum, a slider for a bounded number. */
+function entryControl(field, isInput, entry, emit) {
+  const name = field.name;
+  const title = field.doc || name;
+  if (isInput) {
+    const v = entry[name];
+    const text = v == null ? "" : typeof v === "string" ? v : JSON.stringify(v);
+    const box = el("input", { type: "text", class: name, placeholder: name, title, value: text });
+    box.addEventListener("change", () => {
+      if (box.value.trim() === "" && field.default != null) delete entry[name];
+      else entry[name] = parseLiteral(box.value);
+      emit();
+    });
+    return box;
+  }
+  const value = entry[name] ?? field.default;
+  if (field.kind === "enum") {
+    const options = (field.choices || []).map((c) => el("option", { value: c, text: c }));
+    const sel = el("select", { title }, ...options);
+    sel.value = value;
+    sel.addEventListener("change", () => { entry[name] = sel.value; emit(); });
+    return sel;
+  }
+  const bounded = field.min != null && field.max != null && field.max - field.min <= HUGE;
+  const box = el("input", bounded
+    ? { type: "range", min: field.min, max: field.max, step: (field.max - field.min) / 100,
+        value, "aria-label": name, title }
+    : { type: "number", step: "any", value, "aria-label": name, title });
+  box.addEventListener(bounded ? "input" : "change", () => {
+    const v = parseFloat(box.value);
+    if (Number.isFinite(v)) { entry[name] = v; emit(); }
+  });
+  return box;
+}
+
+/** A stack param: one row per entry with a control per declared entry field (p.entry). */
+function stackControl(p, value, set) {
+  const fields = p.entry || { inputs: [], params: [] };
+  const entries = (Array.isArray(value) ? value : []).map((e) => ({ ...e }));
   const wrap = el("div");
-  const emit = () => set(layers.map((l) => ({ ...l })));
+  const emit = () => set(entries.map((e) => ({ ...e })));
   const render = () => {
-    wrap.replaceChildren(...layers.map((layer, i) => {
-      const input = el("input", { type: "text", value: typeof layer.input === "string"
-        ? layer.input : JSON.stringify(layer.input ?? ""), title: "link or colour" });
-      input.addEventListener("change", () => { layer.input = parseLiteral(input.value); emit(); });
-      const mode = el("select", {}, ...modes.map((m) => el("option", { value: m, text: m })));
-      mode.value = layer.mode ?? "normal";
-      mode.addEventListener("change", () => { layer.mode = mode.value; emit(); });
-      const op = el("input", { type: "range", min: 0, max: 1, step: 0.01,
-                               value: layer.opacity ?? 1, "aria-label": "opacity",
-                               title: "opacity" });
-      op.addEventListener("input", () => { layer.opacity = parseFloat(op.value); emit(); });
-      const mask = el("input", { type: "text", class: "mask", placeholder: "mask",
-                                 title: "mask: link or number (1 = everywhere)",
-                                 value: layer.mask == null ? "" : String(layer.mask) });
-      mask.addEventListener("change", () => {
-        if (mask.value.trim() === "") delete layer.mask;
-        else layer.mask = parseLiteral(mask.value);
-        emit();
-      });
+    wrap.replaceChildren(...entries.map((entry, i) => {
+      const controls = [...fields.inputs.map((f) => entryControl(f, true, entry, emit)),
+                        ...fields.params.map((f) => entryControl(f, false, entry, emit))];
       const del = el("button", { type: "button", class: "small", text: "×", title: "remove",
-                                 onclick: () => { layers.splice(i, 1); render(); emit(); } });
-      return el("div", { class: "sub layer" }, input, mask, mode, op, del);
+                                 onclick: () => { entries.splice(i, 1); render(); emit(); } });
+      return el("div", { class: "sub layer" }, ...controls, del);
     }));
   };
   render();
-  const add = el("button", { type: "button", class: "small", text: "+ layer", onclick: () => {
-    layers.push({ input: [1, 1, 1], mode: modes[0] ?? "normal", opacity: 1 }); render(); emit();
+  const add = el("button", { type: "button", class: "small", text: "+ entry",
+                             title: `add an entry on top of ${p.name}`, onclick: () => {
+    const entry = {};
+    for (const f of fields.inputs) if (f.default == null) entry[f.name] = blankLiteral(f.type);
+    for (const f of fields.params) entry[f.name] = f.default;
+    entries.push(entry); render(); emit();
   } });
   return [wrap, add];
 }
@@ -213,7 +246,7 @@ function parseLiteral(text) {
   }
 }
 
-function paramControl(p, value, set, ctx) {
+function paramControl(p, value, set) {
   switch (p.kind) {
     case "float":
     case "int":
@@ -237,11 +270,12 @@ function paramControl(p, value, set, ctx) {
     case "seed":
       return seedControl(value, set);
     case "string":
+    case "file":
       return stringControl(p, value, set);
     case "stops":
       return stopsControl(value, set);
     case "stack":
-      return stackControl(value, set, ctx.blendModes);
+      return stackControl(p, value, set);
     default:
       return [el("span", { class: "hint", text: JSON.stringify(value) })];
   }
@@ -296,7 +330,7 @@ function markInactive(card, spec, node) {
  * Fill `container` with one card per node. `onParam(nodeId, name, value)` is called on
  * every edit; `onJump(nodeId)` when a link chip is clicked.
  */
-export function buildNodes(container, graph, registry, { onParam, onJump, blendModes }) {
+export function buildNodes(container, graph, registry, { onParam, onJump }) {
   const nodes = graph && typeof graph.nodes === "object" && graph.nodes ? graph.nodes : {};
   const cards = Object.entries(nodes).map(([id, node]) => {
     const spec = registry.get(node && node.type);
@@ -322,8 +356,8 @@ export function buildNodes(container, graph, registry, { onParam, onJump, blendM
       const depends = p.active_if ? `\nonly has an effect when ${p.active_if.map(conditionText).join(" and ")}` : "";
       row.append(el("label", { text: p.name, title: p.doc + (p.unit ? ` [${p.unit}]` : "") + depends }));
       const set = (v) => { onParam(id, p.name, v); markInactive(card, spec, node); };
-      row.append(el("div", { class: "ctl" }, ...paramControl(p, value, set, { blendModes })));
-      (ADVANCED.has(p.name) && !(p.name in params) ? more : card).append(row);
+      row.append(el("div", { class: "ctl" }, ...paramControl(p, value, set)));
+      (p.advanced && !(p.name in params) ? more : card).append(row);
     }
     if (more.childElementCount > 1) card.append(more);
     card.append(el("div", { class: "node-errors" }));

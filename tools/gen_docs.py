@@ -22,8 +22,48 @@ def _fmt(v) -> str:
 
 
 def _doc(x) -> str:
-    """The doc of a param or input, plus when it has an effect (its ``active_if``)."""
-    return x.doc + (f" *Only when {texts(x.active_if)}.*" if x.active_if else "")
+    """The doc of a param or input, plus when it has an effect (its ``active_if``) and what
+    its declaration says besides (animates, service limit, advanced)."""
+    notes = [f"Only when {texts(x.active_if)}."] if getattr(x, "active_if", ()) else []
+    if getattr(x, "animates", False):
+        notes.append("Animates: non-zero makes the node time-dependent.")
+    if getattr(x, "limit", ""):
+        notes.append(f"The service caps it at `{x.limit}`.")
+    if getattr(x, "advanced", False):
+        notes.append("Advanced.")
+    return x.doc + "".join(f" *{n}*" for n in notes)
+
+
+def _param_rows(params) -> list[str]:
+    rows = []
+    for p in params:
+        rng = ", ".join(p.choices) if p.choices else (
+            f"{p.min:g} .. {p.max:g}" if p.min is not None else "")
+        rows.append(f"| `{p.name}` | {p.kind} | {_fmt(p.default)} | {rng} | {p.unit} | "
+                    f"{_doc(p)} |")
+    return rows
+
+
+def _node_notes(spec) -> list[str]:
+    """Time dependence, differential inputs and cost, as the declaration states them."""
+    d = spec.describe()
+    animating = [p.name for p in spec.params if p.animates]
+    notes = []
+    if d["time_dependent"] == "custom":
+        notes.append("Time-dependent by a rule of its own.")
+    elif animating:
+        notes.append("Time-dependent when " + " or ".join(f"`{n}`" for n in animating)
+                     + " is non-zero (and has an effect).")
+    if spec.differential_inputs:
+        step = (f"a uv step of `{spec.differential_step}`" if spec.differential_step
+                else "the sample footprint")
+        notes.append("Differential inputs (evaluated at the sample and shifted by "
+                     f"{step} in u and v): "
+                     + ", ".join(f"`{n}`" for n in spec.differential_inputs) + ".")
+    if d["cost"] != 1.0:
+        notes.append(f"Work per sample (the service's estimate): {d['cost']:g} at the "
+                     "defaults.")
+    return [" ".join(notes), ""] if notes else []
 
 
 def node_reference() -> str:
@@ -32,7 +72,10 @@ def node_reference() -> str:
              "Sockets: `float` (N,), `color` (linear RGB), `vector` (3-D, float64). An input",
              "is a link (`\"id\"` or `\"id.output\"`) or a literal of its type. \"Only when\"",
              "names the conditions on the node's other params without which a param or input",
-             "has no effect (a graph that sets it anyway loads with a warning).", ""]
+             "has no effect (a graph that sets it anyway loads with a warning). Param kinds:",
+             "`file` is a data: URI or a path relative to the graph's folder (the service",
+             "takes texture-folder names only); `stack` is a list of entries whose fields",
+             "follow the param table. *Advanced* params are folded away in the web editor.", ""]
     by_cat: dict[str, list] = {}
     for spec in REGISTRY.values():
         if not spec.type.startswith("_"):
@@ -59,12 +102,19 @@ def node_reference() -> str:
             if spec.params:
                 lines += ["| param | kind | default | range | unit | doc |",
                           "|---|---|---|---|---|---|"]
-                for p in spec.params:
-                    rng = ", ".join(p.choices) if p.choices else (
-                        f"{p.min:g} .. {p.max:g}" if p.min is not None else "")
-                    lines.append(f"| `{p.name}` | {p.kind} | {_fmt(p.default)} | {rng} | "
-                                 f"{p.unit} | {_doc(p)} |")
+                lines += _param_rows(spec.params)
                 lines.append("")
+            for p in spec.params:
+                if p.entry:
+                    lines += [f"Each `{p.name}` entry:", "",
+                              "| field | type | default | range | unit | doc |",
+                              "|---|---|---|---|---|---|"]
+                    lines += [f"| `{f.name}` | {f.socket} (link or literal) | "
+                              f"{'required' if f.default is None else _fmt(f.default)} | | | "
+                              f"{f.doc} |" for f in p.entry if not hasattr(f, "kind")]
+                    lines += _param_rows([f for f in p.entry if hasattr(f, "kind")])
+                    lines.append("")
+            lines += _node_notes(spec)
     lines += ["## Material channels", "", "| channel | type | default | range | doc |",
               "|---|---|---|---|---|"]
     for c in CHANNELS.values():

@@ -35,6 +35,16 @@ PLAIN = {"texgraph": 1, "name": "Plain grey",
          "nodes": {"k": {"type": "constant", "params": {"color": [0.5, 0.5, 0.5]}}},
          "outputs": {"diffuse": "k.color"}}
 
+# Controls and the "animated" badge come from the declarations (advanced, animates, entry).
+STACK = {"texgraph": 1, "name": "Stack",
+         "nodes": {"k": {"type": "constant", "params": {"color": [0.2, 0.3, 0.4]}},
+                   "n": {"type": "perlin", "params": {"speed": 1.0}},  # 3d: speed inert
+                   "s": {"type": "layers", "inputs": {"base": "k.color"}, "params": {
+                       "layers": [{"input": [1, 0, 0], "mode": "multiply", "opacity": 0.5}]}}},
+         "outputs": {"diffuse": "s", "height": "n"}}
+CLOCK = {"texgraph": 1, "name": "Clock", "nodes": {"t": {"type": "time"}},
+         "outputs": {"height": "t"}}
+
 pytestmark = pytest.mark.xdist_group("browser")
 
 
@@ -49,6 +59,8 @@ def server(tmp_path_factory):
     examples = tmp_path_factory.mktemp("examples")
     (examples / "demo.json").write_text(json.dumps(DEMO))
     (examples / "plain.json").write_text(json.dumps(PLAIN))
+    (examples / "stack.json").write_text(json.dumps(STACK))
+    (examples / "clock.json").write_text(json.dumps(CLOCK))
     log = tmp_path_factory.mktemp("log") / "serve.log"
     proc = ServerProcess(cli=True, log=log, env={"TEXGRAPH_EXAMPLES_DIR": str(examples),
                                                  "TEXGRAPH_THREADS": "2"})
@@ -149,4 +161,34 @@ def test_bad_json_errors_shown_inline_with_the_node(page):
     page.wait_for_function("document.querySelector('#json-status').textContent"
                            ".startsWith('JSON:')")
     assert "invalid" in page.get_attribute("#json", "class")
+    assert page.errors == []
+
+
+def test_controls_and_animation_follow_the_declarations(page):
+    from texgraph.kernels.blend import BLEND_MODES
+
+    page.select_option("#example", "stack")
+    page.wait_for_selector('.node[data-node="s"] .sub.layer')
+    row = page.locator('.node[data-node="s"] .sub.layer').first
+    assert row.locator("select").evaluate("s => [...s.options].map(o => o.value)") == \
+        list(BLEND_MODES)  # the choices the stack's entry declares
+    assert row.locator("select").input_value() == "multiply"
+    assert float(row.locator("input[type=range]").input_value()) == 0.5
+    assert row.locator("input.mask").get_attribute("placeholder") == "mask"
+    page.click('.node[data-node="s"] button:has-text("+ entry")')
+    page.wait_for_function("JSON.parse(document.querySelector('#json').value)"
+                           ".nodes.s.params.layers.length === 2")
+    added = json.loads(page.input_value("#json"))["nodes"]["s"]["params"]["layers"][1]
+    assert added == {"input": [1, 1, 1], "mode": "normal", "opacity": 1}
+    # advanced params are folded under "more", the others are not
+    card = '.node[data-node="n"]'
+    assert page.locator(f'{card} details.more .param[data-param="antialias"]').count() == 1
+    assert page.locator(f'{card} details.more .param[data-param="dims"]').count() == 0
+    # speed animates perlin only with dims 4d (its active_if)
+    assert page.locator("#animated").is_hidden()
+    page.select_option(f'{card} .param[data-param="dims"] select', "4d")
+    page.wait_for_selector("#animated", state="visible")
+    page.select_option("#example", "clock")  # a time node animates with its default speed
+    page.wait_for_selector('.node[data-node="t"]')
+    page.wait_for_selector("#animated", state="visible")
     assert page.errors == []

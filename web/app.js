@@ -99,6 +99,7 @@ function setParam(nodeId, name, value) {
   const node = state.graph.nodes[nodeId];
   if (!node.params || typeof node.params !== "object") node.params = {};
   node.params[name] = value;
+  $("#animated").hidden = !isAnimated(state.graph); // e.g. a speed that now has an effect
   writeJSON();
   schedule();
 }

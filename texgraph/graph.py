@@ -234,6 +234,9 @@ def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
 
         params, expanded = spec.expand(node_id, params, resolve, problems)
         for name, (ref, socket) in expanded.items():
+            if spec.input(name) is not None or spec.param(name) is not None:
+                raise ValueError(f"node type {ntype!r}: its expand hook made an input "
+                                 f"{name!r}, a name the node declares")
             inputs[name], sockets[name] = ref, socket
     for key, val in inputs_raw.items():
         ispec = spec.input(key)

@@ -48,8 +48,10 @@ class ServerProcess:
     def _log_tail(self) -> str:
         return self.log.read_text(errors="replace")[-3000:] if self.log else ""
 
-    def wait_ready(self, warm: bool = True, timeout: float = 180.0) -> None:
-        """Until /api/health answers (and reports warm kernels, if ``warm``)."""
+    def wait_ready(self, warm: bool = True, timeout: float = 900.0) -> None:
+        """Until /api/health answers (and reports warm kernels, if ``warm``: the service's
+        documented readiness signal). ``timeout`` is a ceiling far above a cold-cache compile
+        with both cores busy (about 2 minutes), not an estimate of it."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:

@@ -57,7 +57,7 @@ def edit_target(graph: dict, rel_step: float, room: float, start: str | None = N
     ``rel_step * max(|base|, 1)`` (tiny: a new value, the same look) within its maximum.
     Nodes in graph order, or upstream from the one feeding output ``start`` first. None
     when no node has such a param."""
-    from texgraph.spec import REGISTRY
+    from texgraph.core.spec import REGISTRY
 
     nodes = graph["nodes"]
     for nid in (_upstream_first(graph, start) if start else nodes):

@@ -41,8 +41,8 @@ from noise import np_fractal3  # noqa: E402  (bench/noise.py, not texgraph.noise
 
 import texgraph  # noqa: E402
 from texgraph import noise  # noqa: E402
-from texgraph.context import EvalContext  # noqa: E402
-from texgraph.engine import Engine  # noqa: E402
+from texgraph.core.context import EvalContext  # noqa: E402
+from texgraph.core.engine import Engine  # noqa: E402
 from texgraph.kernels.parallel import threads as n_threads  # noqa: E402
 from texgraph.renderer import load_scene, render_scene  # noqa: E402
 
@@ -258,8 +258,8 @@ def render(g, scene, w, h, ss=1, k=None, stats=False, **over):
     eng = Engine()
     sc = load_scene(dict(scene, **over))
     if k is None:
-        out = texgraph.render(g, sc, w, h, supersample=ss, engine=eng, return_stats=True)
-        return out if stats else out[0]
+        img, st = texgraph.render(g, sc, w, h, supersample=ss, engine=eng, return_stats=True)
+        return (img, st.to_dict()) if stats else img
 
     def ev(ctx, chans):
         c = EvalContext(ctx.uv, ctx.p, ctx.duv_dx, ctx.duv_dy,
@@ -772,7 +772,7 @@ def write_doc(tables, extra, a, path, load, seconds):
         f"are up to {b1[2] / bbest[2]:.1f}x closer, at the same cost (the differential stack "
         "is 3N samples whatever the step). Very small absolute steps are accurate on this "
         "band-limited height too, but do not follow the zoom; very large ones blur. The "
-        "default, an eighth of the footprint (`DIFFERENTIAL_FRACTION` in texgraph/context.py, "
+        "default, an eighth of the footprint (`DIFFERENTIAL_FRACTION` in texgraph/core/context.py, "
         "used by the renderer's bump and the height_to_normal node), follows the zoom and "
         "sits near the best fraction.", "",
         "**Supersampling** is the expensive, accurate option: n x n jittered rays per pixel, "

@@ -206,7 +206,7 @@ def in_process_peer(mix: Mix, cache_bytes: int, runs: int = 7) -> dict[str, floa
     """Median seconds of each kind in-process (one thread, a cache of the same size)."""
     from server.encode import channel_json, rgba8_png
     from texgraph import api
-    from texgraph.engine import Engine
+    from texgraph.core.engine import Engine
 
     engine = Engine(cache_bytes=cache_bytes)
     peer = Mix(seed=99)

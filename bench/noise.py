@@ -29,8 +29,8 @@ from _bench import threads  # noqa: E402
 
 import texgraph  # noqa: E402
 from texgraph import noise  # noqa: E402
-from texgraph.engine import Engine  # noqa: E402
-from texgraph.kernels.noise import KEN_PERM, OCTAVE_SHIFT  # noqa: E402
+from texgraph.core.engine import Engine  # noqa: E402
+from texgraph.kernels.gradient_noise import KEN_PERM, OCTAVE_SHIFT  # noqa: E402
 from texgraph.kernels.parallel import threads as n_threads  # noqa: E402
 
 OCT = 6
@@ -125,7 +125,8 @@ _ALL_KERNELS = ("import time; import numpy as np; from texgraph import noise; "
                 "noise.fbm4(np.random.rand(64, 4)); "
                 "noise.fbm4(0.5, 0.5, 0.5, 0.5); noise.cells3(np.random.rand(64, 3)); "
                 "import texgraph.kernels.pattern as kp, texgraph.nodes.pattern_nodes; "
-                "from texgraph.context import grid_context; from texgraph.spec import REGISTRY; "
+                "from texgraph.core.context import grid_context; "
+                "from texgraph.core.spec import REGISTRY; "
                 "ctx = grid_context(8, 8); "
                 "[REGISTRY[k].fn(ctx, {'p': None}, {p.name: p.default for p in REGISTRY[k].params})"
                 " for k in ('checker', 'bricks', 'gradient')]; "

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from texgraph import load, render  # noqa: E402
-from texgraph.channels import CHANNELS  # noqa: E402
+from texgraph.core.channels import CHANNELS  # noqa: E402
 from texgraph.renderer import load_scene, render_scene  # noqa: E402
 from texgraph.renderer.geometry import CACHE  # noqa: E402
 from texgraph.renderer.lights import pack_lights  # noqa: E402
@@ -147,7 +147,7 @@ def _edit_param(data: dict, k: int) -> dict:
     """A copy of the graph JSON with one float param of the first eligible node nudged."""
     import copy
 
-    from texgraph.spec import REGISTRY
+    from texgraph.core.spec import REGISTRY
 
     data = copy.deepcopy(data)
     for node in data["nodes"].values():
@@ -173,13 +173,13 @@ def _bench_example(path: Path) -> None:
 
     def warm():
         _, st = render(graph, scene, SIZE, SIZE, output="srgb8", return_stats=True)
-        return st["times"]
+        return st.times
 
     def graph_edit():
         k[0] += 1  # a new value every run, so the edited node really re-evaluates
         _, st = render(load(_edit_param(data, k[0])), scene, SIZE, SIZE, output="srgb8",
                        return_stats=True)
-        return st["times"]
+        return st.times
 
     def light_edit():
         k[0] += 1
@@ -187,7 +187,7 @@ def _bench_example(path: Path) -> None:
                   if li.type == "directional" else li for li in scene.lights]
         _, st = render(graph, scene.model_copy(update={"lights": lights}), SIZE, SIZE,
                        output="srgb8", return_stats=True)
-        return st["times"]
+        return st.times
 
     for name, fn in (("warm", warm), ("one-param graph edit", graph_edit),
                      ("light-only edit", light_edit)):

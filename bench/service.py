@@ -85,7 +85,7 @@ def run_clients(url: str, make_body, clients: int, duration: float) -> dict:
 def in_process(graph: dict, size: int, scene: dict, mode: str, target) -> float:
     """Median ms of the same render called directly (the peer), >= 5 runs."""
     from texgraph import api
-    from texgraph.engine import Engine
+    from texgraph.core.engine import Engine
 
     engine = Engine(cache_bytes=0 if mode == "cold" else 256 << 20)
     g = json.loads(json.dumps(graph))

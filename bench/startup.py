@@ -49,7 +49,7 @@ for o in gc.get_objects():
         if sum(o.stats.cache_hits.values()):
             loaded.append(name)
 print(json.dumps({{"done": done, "import": t1 - t0, "render": t2 - t1,
-                  "stages": st["times"], "compiled": sorted(compiled),
+                  "stages": st.times, "compiled": sorted(compiled),
                   "loaded": sorted(loaded), "scipy": "scipy" in sys.modules
                   and sys.modules["scipy"] is not None}}))
 """
@@ -85,7 +85,8 @@ def import_profile(top: int = 12) -> list[tuple[str, float, float]]:
         self_us, cum_us, name = line[len("import time:"):].split("|")
         rows.append((name.strip(), float(self_us) / 1e3, float(cum_us) / 1e3))
     keep = ("numpy", "numba", "pydantic", "PIL", "scipy", "texgraph", "texgraph.renderer",
-            "texgraph.noise", "texgraph.kernels.noise", "texgraph.renderer.scene", "llvmlite")
+            "texgraph.noise", "texgraph.kernels.gradient_noise", "texgraph.renderer.scene",
+            "llvmlite")
     picked = [r for r in rows if r[0] in keep]
     picked.sort(key=lambda r: -r[2])
     return picked[:top]

@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 from PIL import Image, PngImagePlugin
 
-from texgraph.cli import encode_channel
-from texgraph.imageio import encode_png
+from texgraph.images.imageio import encode_png
+from texgraph.images.maps import encode_channel
 
 
 def dumps(obj: Any) -> bytes:

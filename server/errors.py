@@ -1,6 +1,6 @@
 """Error responses: every refusal is JSON ``{"error": ..., "problems": [...]}``.
 
-Each problem is ``{"node", "field", "message", "text"}`` (texgraph.errors.Problem.to_dict):
+Each problem is ``{"node", "field", "message", "text"}`` (texgraph.core.errors.Problem.to_dict):
 ``node`` is the graph node id (or None), ``field`` the path inside the node or request
 (``params.octaves``, ``inputs.t``, ``width``, ``scene.lights[0].intensity``...), ``text`` a
 one-line human reading. Input-caused exceptions map to 4xx; anything else is a bug, logged
@@ -17,7 +17,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from texgraph.errors import EvaluationError, GraphError, Problem
+from texgraph.core.errors import EvaluationError, GraphError, Problem
 
 from .encode import dumps
 

@@ -24,7 +24,7 @@ from pathlib import Path, PurePosixPath
 
 from PIL import Image
 
-from texgraph.errors import Problem
+from texgraph.core.errors import Problem
 
 from .errors import ApiError
 from .settings import Settings

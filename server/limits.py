@@ -21,10 +21,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from texgraph.engine import channel_roots, cull
-from texgraph.errors import Problem
-from texgraph.graph import Graph, Link
-from texgraph.spec import REGISTRY
+from texgraph.core.engine import channel_roots, cull
+from texgraph.core.errors import Problem
+from texgraph.core.graph import Graph, Link
+from texgraph.core.spec import REGISTRY
 
 from .errors import ApiError
 from .settings import Settings

@@ -1,8 +1,8 @@
 """Request and response models (they make the OpenAPI schema at /docs).
 
-Request bodies are parsed by the service itself (texgraph.graph.parse_json refuses NaN,
+Request bodies are parsed by the service itself (texgraph.core.graph.parse_json refuses NaN,
 Infinity and duplicate keys) and then validated with these models. ``graph`` and ``scene``
-stay plain dicts here: texgraph.graph.validate and texgraph.renderer.load_scene check them and
+stay plain dicts here: texgraph.core.graph.validate and texgraph.renderer.load_scene check them and
 give messages that name the node and field; the OpenAPI schema still shows their full
 structure (components ``TexGraph`` and ``Scene``).
 """
@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema
 
-from texgraph.channels import CHANNELS
+from texgraph.core.channels import CHANNELS
 
 ChannelName = Literal[tuple(CHANNELS)]  # type: ignore[valid-type]
 Side = Annotated[int, Field(ge=1, le=16384, description="pixels (the server's max_side and "

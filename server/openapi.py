@@ -28,8 +28,8 @@ def _resolve_components(node: Any) -> Any:
 def _component_schemas() -> dict[str, Any]:
     """Schemas the handlers validate themselves (request bodies, graph, scene), in the
     ``#/components/schemas`` namespace."""
+    from texgraph.core.schema import graph_model
     from texgraph.renderer.scene import Scene
-    from texgraph.schema import graph_model
 
     out: dict[str, Any] = {}
     models = [("BakeRequest", BakeRequest), ("RenderRequest", RenderRequest),

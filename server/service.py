@@ -15,9 +15,9 @@ from fastapi import Request
 from pydantic import BaseModel, ValidationError
 
 import texgraph
-from texgraph.engine import Engine
-from texgraph.errors import GraphError, Problem
-from texgraph.graph import parse_json
+from texgraph.core.engine import Engine
+from texgraph.core.errors import GraphError, Problem
+from texgraph.core.graph import parse_json
 from texgraph.resources import example_graphs
 
 from .errors import ApiError, field_path, pydantic_problems

@@ -18,7 +18,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Any
 
-from texgraph.errors import Problem
+from texgraph.core.errors import Problem
 
 from .errors import ApiError
 
@@ -111,7 +111,7 @@ class Warmup:
 
     def _run(self, graphs: list[dict]) -> None:
         from texgraph import api
-        from texgraph.engine import Engine
+        from texgraph.core.engine import Engine
 
         t0 = time.perf_counter()
         engine = Engine(cache_bytes=8 << 20)  # private: keeps the shared cache clean

@@ -30,9 +30,9 @@ def textures(tmp_path_factory):
 
 def node_params(node, check=False, **over):
     """Node type ``node``'s param defaults updated with ``over``; ``check``: each passed
-    through texgraph.values.check_param, as a graph's params are."""
-    from texgraph.spec import REGISTRY
-    from texgraph.values import check_param
+    through texgraph.core.values.check_param, as a graph's params are."""
+    from texgraph.core.spec import REGISTRY
+    from texgraph.core.values import check_param
 
     spec = REGISTRY[node]
     out = {p.name: p.default for p in spec.params}

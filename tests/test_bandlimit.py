@@ -15,8 +15,8 @@ import pytest
 
 import texgraph
 from texgraph import noise
-from texgraph.engine import Engine
-from texgraph.kernels.noise import ABS_MEAN3, SQ_MEAN3
+from texgraph.core.engine import Engine
+from texgraph.kernels.gradient_noise import ABS_MEAN3, SQ_MEAN3
 from texgraph.renderer import load_scene, render_scene
 
 RECEDING_PLANE = {"geometry": "plane", "camera": {"position": [0.0, -1.7, 0.5],
@@ -244,10 +244,10 @@ def test_marble_filter_is_its_formula_in_previews_bakes_and_bare_points():
     g = graph("marble", "auto", FRACTALS["marble"])
     rec = Recorder()
     render_scene(load_scene(RECEDING_PLANE), 64, 48, rec)
-    ctxs = {"preview": rec.ctxs[0], "bake": texgraph.context.grid_context(33, 17)}
+    ctxs = {"preview": rec.ctxs[0], "bake": texgraph.core.context.grid_context(33, 17)}
     rng = np.random.default_rng(4)
     pts = rng.uniform(-3, 3, (500, 3))
-    ctxs["points"] = texgraph.context.points_context(pts[:, :2], pts, dp_width=np.full(
+    ctxs["points"] = texgraph.core.context.points_context(pts[:, :2], pts, dp_width=np.full(
         500, 0.02))  # footprint without tangents
     for name, ctx in ctxs.items():
         got = texgraph.evaluate(g, ctx, ["emission"], engine=Engine())[0]["emission"][:, 0]
@@ -260,8 +260,8 @@ def test_marble_bake_equals_the_same_samples_as_plain_points():
     """The bake path computes one filter factor for its broadcast footprint; the per-sample
     path must agree on the same samples."""
     g = graph("marble", "auto", FRACTALS["marble"])
-    ctx = texgraph.context.grid_context(24, 20)
-    flat = texgraph.context.points_context(
+    ctx = texgraph.core.context.grid_context(24, 20)
+    flat = texgraph.core.context.points_context(
         ctx.uv, ctx.p, duv_dx=np.array(ctx.duv_dx), duv_dy=np.array(ctx.duv_dy),
         dp_width=np.array(ctx.dp_width), dpdu=np.array(ctx.dpdu), dpdv=np.array(ctx.dpdv))
     a, b = (texgraph.evaluate(g, c, ["emission"], engine=Engine())[0]["emission"]
@@ -274,7 +274,7 @@ def test_marble_beyond_the_fast_sine_range_uses_libm():
     from texgraph.kernels.fastmath import SIN_LIMIT
 
     p = np.array([[1e8, 2.5e7, -3e6], [-7e7, 1.0, 2.0], [0.3, 0.2, 0.1]])
-    ctx = texgraph.context.points_context(p[:, :2], p)
+    ctx = texgraph.core.context.points_context(p[:, :2], p)
     g = graph("marble", "off", FRACTALS["marble"])
     got = texgraph.evaluate(g, ctx, ["emission"], engine=Engine())[0]["emission"][:, 0]
     q = p * 8.0

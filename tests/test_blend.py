@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import texgraph.nodes.blend_nodes  # noqa: F401  (registers the nodes)
-from texgraph.context import grid_context
+from texgraph.core.context import grid_context
+from texgraph.core.spec import REGISTRY
 from texgraph.kernels.blend import BLEND_MODES, blend
-from texgraph.spec import REGISTRY
 
 UNBOUNDED = {"normal", "multiply", "darken", "lighten", "difference", "add", "subtract"}
 

@@ -10,7 +10,7 @@ import numpy as np
 from PIL import Image
 
 from texgraph.cli import main
-from texgraph.spec import REGISTRY
+from texgraph.core.spec import REGISTRY
 
 ROOT = Path(__file__).resolve().parent.parent
 EX = ROOT / "examples"

@@ -1,8 +1,8 @@
 """Facts about particular nodes live on their declarations, not in the core, the service or the
 page (issue 12, part 1).
 
-* The core (texgraph/engine.py, texgraph/graph.py), the service (server/) and the web page
-  name no node type and no node param: their string literals (collected with ``ast``, so
+* The core's evaluation and validation (texgraph/core/engine.py, graph.py), the service
+  (server/) and the web page name no node type and no node param: their string literals (collected with ``ast``, so
   comments and docstrings do not count; for the page, quoted identifiers) are checked
   against the names the registry declares, with a short list of words that are something
   else there (each with its reason).
@@ -29,11 +29,11 @@ from fastapi.testclient import TestClient
 
 import texgraph
 from server import Settings, create_app
-from texgraph.context import grid_context
-from texgraph.engine import Engine
-from texgraph.errors import GraphError, Problem
-from texgraph.schema import graph_json_schema
-from texgraph.spec import (
+from texgraph.core.context import grid_context
+from texgraph.core.engine import Engine
+from texgraph.core.errors import GraphError, Problem
+from texgraph.core.schema import graph_json_schema
+from texgraph.core.spec import (
     PARAM_KINDS,
     REGISTRY,
     SOCKETS,
@@ -48,7 +48,7 @@ from texgraph.spec import (
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
 ROOT = Path(__file__).resolve().parent.parent
-CORE = [ROOT / "texgraph" / "engine.py", ROOT / "texgraph" / "graph.py",
+CORE = [ROOT / "texgraph" / "core" / "engine.py", ROOT / "texgraph" / "core" / "graph.py",
         *sorted((ROOT / "server").rglob("*.py"))]
 WEB = sorted((ROOT / "web").glob("*.js"))
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import texgraph
-from texgraph.channels import CHANNELS
-from texgraph.context import grid_context
-from texgraph.engine import LUMA, Engine, convert, cull
-from texgraph.spec import REGISTRY, InputSpec, NodeSpec, OutputSpec, ParamSpec, register
+from texgraph.core.channels import CHANNELS
+from texgraph.core.context import grid_context
+from texgraph.core.engine import LUMA, Engine, convert, cull
+from texgraph.core.spec import REGISTRY, InputSpec, NodeSpec, OutputSpec, ParamSpec, register
 
 
 def graph(nodes, outputs):
@@ -246,7 +246,7 @@ def test_supersampled_bake_averages_stratified_samples():
 
 
 def test_overwritten_image_file_invalidates_the_cache(tmp_path):
-    from texgraph import imageio
+    from texgraph.images import imageio
 
     path = tmp_path / "tex.png"
     imageio.save_png(path, np.full((4, 4, 3), 0.25, np.float32), bits=8, srgb=False)
@@ -284,7 +284,7 @@ def test_intermediate_results_are_released_after_their_last_consumer():
         return out
 
     eng._eval_node = spy
-    results = eng._run(g, grid_context(64, 64), ["n39"], texgraph.EvalStats())
+    results = eng._run(g, grid_context(64, 64), ["n39"], texgraph.Stats())
     gc.collect()
     assert list(results) == ["n39"]
     alive = sum(r() is not None for r in refs)
@@ -309,7 +309,7 @@ def test_evaluation_error_names_node_and_param():
 
 
 def test_evaluation_error_names_inputs_and_outputs_and_stays_plain_otherwise():
-    from texgraph.errors import FieldError
+    from texgraph.core.errors import FieldError
 
     def fn(ctx, inputs, params):
         if params["mode"] == "input":
@@ -338,7 +338,7 @@ def test_evaluation_error_names_inputs_and_outputs_and_stays_plain_otherwise():
 
 
 def test_a_failing_input_conversion_names_the_input(monkeypatch):
-    import texgraph.engine as engine_mod
+    import texgraph.core.engine as engine_mod
 
     def broken(value, src, dst):
         raise ValueError(f"cannot convert {src} to {dst}")

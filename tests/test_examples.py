@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import texgraph
-from texgraph.context import points_context
-from texgraph.engine import Engine
+from texgraph.core.context import points_context
+from texgraph.core.engine import Engine
 
 EX = Path(__file__).resolve().parent.parent / "examples"
 NAMES = sorted(p.stem for p in EX.glob("*.json"))

@@ -5,8 +5,8 @@ import json
 import pytest
 
 import texgraph
-from texgraph.errors import GraphError
-from texgraph.graph import find_cycle
+from texgraph.core.errors import GraphError
+from texgraph.core.graph import find_cycle
 
 
 def g(nodes, outputs=None, **top):
@@ -179,7 +179,7 @@ def test_find_cycle_doctest_examples():
 def test_schema_is_generated_and_validates_graph():
     import jsonschema
 
-    from texgraph.schema import graph_json_schema
+    from texgraph.core.schema import graph_json_schema
 
     schema = graph_json_schema()
     data = g({"r": {"type": "color_ramp", "inputs": {"t": "u.u"},

@@ -1,4 +1,4 @@
-"""Image decoding/encoding, colour transfer, sources and limits (texgraph.imageio)."""
+"""Image decoding/encoding, colour transfer, sources and limits (texgraph.images.imageio)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from texgraph import diagnostics, imageio
-from texgraph.imageio import ImageError
+from texgraph.core import diagnostics
+from texgraph.images import imageio
+from texgraph.images.imageio import ImageError
 
 RNG = np.random.default_rng(99)
 

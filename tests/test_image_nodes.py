@@ -7,10 +7,10 @@ import pytest
 from conftest import node_params as params
 
 import texgraph.nodes.image_nodes  # noqa: F401  (registers the nodes)
-from texgraph import envmap, imageio
-from texgraph.context import grid_context, points_context
+from texgraph.core.context import grid_context, points_context
+from texgraph.core.spec import REGISTRY
+from texgraph.images import envmap, imageio
 from texgraph.kernels.mipmap import build_pyramid
-from texgraph.spec import REGISTRY
 
 RNG = np.random.default_rng(7)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from texgraph.context import points_context
+from texgraph.core.context import points_context
 from texgraph.kernels.mipmap import MipPyramid, build_pyramid, level_sizes
 from texgraph.kernels.sample import sample
 

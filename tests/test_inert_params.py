@@ -1,7 +1,7 @@
 """A param or input that is set but has no effect is never silent (issue 11, section 3).
 
 Node declarations say when a param or input has an effect (``active_if``, conditions on the
-node's other params, texgraph.conditions); loading a graph that sets one whose conditions fail
+node's other params, texgraph.core.conditions); loading a graph that sets one whose conditions fail
 gives ``Graph.warnings``, and every evaluation reports them. The registry walk below is what
 keeps the declarations honest: for every declared condition it makes the condition fail, sets
 the param (or input) to other values, and checks by evaluation that the node's outputs do not
@@ -25,11 +25,11 @@ import numpy as np
 import pytest
 
 import texgraph
-from texgraph import imageio
-from texgraph.conditions import OPS, show
-from texgraph.context import grid_context, points_context
-from texgraph.engine import Engine
-from texgraph.spec import REGISTRY, InputSpec, NodeSpec, OutputSpec, ParamSpec, register
+from texgraph.core.conditions import OPS, show
+from texgraph.core.context import grid_context, points_context
+from texgraph.core.engine import Engine
+from texgraph.core.spec import REGISTRY, InputSpec, NodeSpec, OutputSpec, ParamSpec, register
+from texgraph.images import imageio
 
 RNG = np.random.default_rng(11)
 TIMES = (0.0, 1.0)
@@ -274,7 +274,7 @@ def test_warnings_are_reported_by_bake_and_render_stats_once():
         assert stats.warnings.count(text) == 1
         assert stats.to_dict()["warnings"].count(text) == 1
     _, stats = texgraph.render(g, width=16, height=16, engine=eng, return_stats=True)
-    assert stats["warnings"].count(text) == 1
+    assert stats.warnings.count(text) == 1
     _, stats = eng.evaluate_node(g, "p", grid_context(4, 4))
     assert stats.warnings == [text]
     _, stats = texgraph.bake(texgraph.load(perlin(speed=1, dims="4d")), 4, 4,

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from texgraph import noise
-from texgraph.kernels.noise import ABS_MEAN3, OCTAVE_SHIFT, SQ_MEAN3
+from texgraph.kernels.gradient_noise import ABS_MEAN3, OCTAVE_SHIFT, SQ_MEAN3
 
 KEN = [151, 160, 137, 91, 90, 15, 131, 13, 201, 95, 96, 53, 194, 233, 7, 225, 140, 36, 103, 30,
        69, 142, 8, 99, 37, 240, 21, 10, 23, 190, 6, 148, 247, 120, 234, 75, 0, 26, 197, 62, 94,

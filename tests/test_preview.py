@@ -4,7 +4,7 @@ visible points matches bake-then-sample within a stated tolerance."""
 import numpy as np
 
 import texgraph
-from texgraph.engine import Engine
+from texgraph.core.engine import Engine
 from texgraph.renderer import load_scene, render_scene
 
 # A 2-D (uv-driven) material, point-sampled, so a bake and a preview sample the same function.
@@ -76,18 +76,18 @@ def test_preview_counts_points_nodes_and_channels():
     g = texgraph.load(UV_GRAPH)
     scene = {"geometry": {"type": "plane"}, "camera": {"projection": "orthographic"}}
     _, s1 = texgraph.render(g, scene, 32, 16, engine=eng, return_stats=True)
-    assert s1["points_shaded"] == 32 * 16  # the plane fills the orthographic image
-    assert s1["nodes_evaluated"] == 5 and s1["nodes_cached"] == 0
-    assert "reflectivity" not in s1["channels_requested"]  # no environment
-    assert "height" not in s1["channels_requested"] and "normal" not in s1["channels_requested"]
+    assert s1.points_shaded == 32 * 16  # the plane fills the orthographic image
+    assert s1.nodes_evaluated == 5 and s1.nodes_cached == 0
+    assert "reflectivity" not in s1.channels_requested  # no environment
+    assert "height" not in s1.channels_requested and "normal" not in s1.channels_requested
     lit = dict(scene, lights=[{"type": "directional", "direction": [0.3, -0.2, -1],
                                "intensity": 2.0}])
     _, s2 = texgraph.render(g, lit, 32, 16, engine=eng, return_stats=True)
-    assert s2["nodes_evaluated"] == 0 and s2["nodes_cached"] == 5  # light-only edit
+    assert s2.nodes_evaluated == 0 and s2.nodes_cached == 5  # light-only edit
     edited = texgraph.load({**UV_GRAPH, "nodes": {**UV_GRAPH["nodes"], "ks": {
         "type": "math", "inputs": {"a": "t", "b": 0.25}, "params": {"op": "multiply"}}}})
     _, s3 = texgraph.render(edited, lit, 32, 16, engine=eng, return_stats=True)
-    assert s3["nodes_evaluated"] == 1  # only the edited node
+    assert s3.nodes_evaluated == 1  # only the edited node
 
 
 def test_zero_specular_skips_shininess():
@@ -95,5 +95,5 @@ def test_zero_specular_skips_shininess():
                        "outputs": {"diffuse": [0.5, 0.5, 0.5], "specular": [0, 0, 0],
                                    "shininess": "s"}})
     _, st = texgraph.render(g, None, 16, 16, engine=Engine(), return_stats=True)
-    assert "specular" in st["channels_requested"]
-    assert "shininess" not in st["channels_requested"] and st["nodes_evaluated"] == 0
+    assert "specular" in st.channels_requested
+    assert "shininess" not in st.channels_requested and st.nodes_evaluated == 0

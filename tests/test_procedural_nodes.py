@@ -10,9 +10,9 @@ import pytest
 from conftest import node_params
 
 from texgraph import noise
-from texgraph.context import grid_context, points_context
+from texgraph.core.context import grid_context, points_context
+from texgraph.core.spec import REGISTRY
 from texgraph.nodes import noise_nodes, pattern_nodes  # noqa: F401  (registers the nodes)
-from texgraph.spec import REGISTRY
 
 NODES = ("perlin", "fbm", "turbulence", "ridged", "cells", "wood", "marble", "checker",
          "gradient", "bricks")

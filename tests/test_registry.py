@@ -5,14 +5,14 @@ import numpy as np
 import pytest
 
 import texgraph
-from texgraph.context import grid_context
-from texgraph.engine import Engine
-from texgraph.spec import REGISTRY
-from texgraph.values import check_param
+from texgraph.core.context import grid_context
+from texgraph.core.engine import Engine
+from texgraph.core.spec import REGISTRY
+from texgraph.core.values import check_param
 
 
 def _png_data_uri():
-    from texgraph import imageio
+    from texgraph.images import imageio
 
     img = np.linspace(0, 1, 4 * 4 * 3, dtype=np.float32).reshape(4, 4, 3)
     return imageio.encode_data_uri(img)

@@ -43,8 +43,8 @@ from PIL import Image
 
 from server import Settings, create_app
 from texgraph import api
-from texgraph.engine import Engine
-from texgraph.spec import REGISTRY
+from texgraph.core.engine import Engine
+from texgraph.core.spec import REGISTRY
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 

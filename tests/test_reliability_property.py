@@ -1,8 +1,8 @@
 """Bad input, generated: random valid DAGs evaluate; random invalid requests are refused.
 
-* Valid DAGs are drawn from the node registry itself (texgraph.spec.REGISTRY): random node
+* Valid DAGs are drawn from the node registry itself (texgraph.core.spec.REGISTRY): random node
   types, every param drawn inside its declared range/choices, inputs linked to earlier nodes
-  only where ``texgraph.graph.convertible`` allows the socket conversion (or given a literal),
+  only where ``texgraph.core.graph.convertible`` allows the socket conversion (or given a literal),
   layer stacks and colour-ramp stops built as declared, image nodes fed a random embedded PNG.
   Each one must bake and render with finite values only, and evaluating it again with a fresh
   engine (and again from the cache) must give bit-identical arrays.
@@ -33,12 +33,12 @@ from PIL import Image
 
 from server import Settings, create_app
 from texgraph import api
-from texgraph.channels import CHANNELS
-from texgraph.engine import Engine
-from texgraph.graph import ID_PATTERN, convertible
-from texgraph.imageio import encode_data_uri
+from texgraph.core.channels import CHANNELS
+from texgraph.core.engine import Engine
+from texgraph.core.graph import ID_PATTERN, convertible
+from texgraph.core.spec import REGISTRY
+from texgraph.images.imageio import encode_data_uri
 from texgraph.kernels.blend import BLEND_MODES
-from texgraph.spec import REGISTRY
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning",
                                         "ignore::RuntimeWarning")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from test_render_oracle import FakeEval, ortho_plane, plane_pixels, shade_ref, unit
 
-from texgraph.context import DIFFERENTIAL_FRACTION
+from texgraph.core.context import DIFFERENTIAL_FRACTION
 from texgraph.renderer import load_scene, render_scene
 
 W, H = 40, 32

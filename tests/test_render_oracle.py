@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from texgraph.channels import CHANNELS
+from texgraph.core.channels import CHANNELS
 
 DECAY = {"none": (1.0, 0.0, 0.0), "inverse-linear": (0.0, 1.0, 0.0),
          "inverse-square": (0.0, 0.0, 1.0)}

@@ -265,8 +265,8 @@ def test_sphere_grid_overrides():
 
 
 def test_render_package_does_not_import_the_engine():
-    forbidden = ("texgraph.engine", "texgraph.graph", "texgraph.api", "texgraph.nodes",
-                 "texgraph.cache")
+    forbidden = ("texgraph.core.engine", "texgraph.core.graph", "texgraph.api", "texgraph.nodes",
+                 "texgraph.core.cache")
     files = sorted((ROOT / "texgraph" / "renderer").glob("*.py"))
     files.append(ROOT / "texgraph" / "kernels" / "shade.py")
     for path in files:
@@ -287,7 +287,7 @@ import sys, types
 pkg = types.ModuleType("texgraph"); pkg.__path__ = [{str(ROOT / 'texgraph')!r}]
 sys.modules["texgraph"] = pkg  # the package without texgraph/__init__ (which loads the API)
 import numpy as np
-from texgraph.channels import CHANNELS
+from texgraph.core.channels import CHANNELS
 from texgraph.renderer import load_scene, render_scene
 def ev(ctx, chans):
     out = {{}}

@@ -21,9 +21,9 @@ from PIL import Image
 
 from server import Settings, create_app
 from texgraph import api
+from texgraph.core.schema import graph_json_schema
+from texgraph.core.spec import REGISTRY
 from texgraph.resources import data_dir
-from texgraph.schema import graph_json_schema
-from texgraph.spec import REGISTRY
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 

@@ -19,12 +19,12 @@ import pytest
 
 import texgraph
 from texgraph import noise
-from texgraph.engine import Engine
-from texgraph.errors import GraphError
-from texgraph.imageio import sample
+from texgraph.core.engine import Engine
+from texgraph.core.errors import GraphError
+from texgraph.images.imageio import sample
 from texgraph.kernels.blend import blend
+from texgraph.kernels.gradient_noise import KEN_PERM, OCTAVE_SHIFT
 from texgraph.kernels.mipmap import build_pyramid
-from texgraph.kernels.noise import KEN_PERM, OCTAVE_SHIFT
 from texgraph.renderer import load_scene, render_scene
 
 P1 = np.array(KEN_PERM * 2, np.int64)

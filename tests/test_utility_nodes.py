@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import texgraph
-from texgraph.context import grid_context, points_context
-from texgraph.engine import Engine
+from texgraph.core.context import grid_context, points_context
+from texgraph.core.engine import Engine
 from texgraph.nodes.utility import MATH_OPS
 
 

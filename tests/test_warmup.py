@@ -8,9 +8,9 @@ import pytest
 
 from texgraph import api, warmup
 from texgraph.cli import main
-from texgraph.engine import Engine
+from texgraph.core.engine import Engine
+from texgraph.core.spec import REGISTRY
 from texgraph.resources import example_graphs
-from texgraph.spec import REGISTRY
 
 pytestmark = pytest.mark.xdist_group("warmup")  # one process compiles what is missing
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -32,9 +33,16 @@ pytestmark = pytest.mark.xdist_group("wheel")
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("wheel")
-    dist = tmp / "dist"
+    dist, src = tmp / "dist", tmp / "src"
+    # Built from a copy of the sources: setuptools builds in the source folder, and a build/
+    # left there by an earlier build would leak removed modules into the wheel.
+    junk = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
+    for name in ("texgraph", "server", "web", "examples"):
+        shutil.copytree(ROOT / name, src / name, ignore=junk)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, src / name)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
-                    "-q", "-w", str(dist), str(ROOT)], check=True, cwd=tmp,
+                    "-q", "-w", str(dist), str(src)], check=True, cwd=tmp,
                    capture_output=True, timeout=600)
     wheel = next(dist.glob("texgraph-*.whl"))
     env_dir = tmp / "venv"

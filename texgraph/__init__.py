@@ -7,18 +7,26 @@
 """
 # ruff: noqa: E402  (the kernel cache is configured before any kernel module is imported)
 
-from .kernels import compile_cache as _compile_cache
+from texgraph import _moved
+from texgraph.kernels import compile_cache as _compile_cache
 
 CACHE_RULE = _compile_cache.configure()
 
-from . import noise
-from .api import bake, evaluate, load, render
-from .context import EvalContext, grid_context, points_context
-from .engine import Engine, EvalStats
-from .errors import EvaluationError, GraphError, Problem
-from .graph import Graph
+from texgraph import noise
+from texgraph.api import bake, evaluate, load, render
+from texgraph.core.context import EvalContext, grid_context, points_context
+from texgraph.core.engine import Engine
+from texgraph.core.errors import EvaluationError, GraphError, Problem
+from texgraph.core.graph import Graph
+from texgraph.core.stats import Stats
 
 __all__ = ["bake", "evaluate", "load", "render", "noise", "EvalContext", "grid_context",
-           "points_context", "Engine", "EvalStats", "EvaluationError", "GraphError", "Problem",
-           "Graph"]
-__version__ = "0.1.0"
+           "points_context", "Engine", "EvaluationError", "GraphError", "Problem",
+           "Graph", "Stats"]
+__version__ = "0.2.0"
+
+_moved.install()
+
+
+def __getattr__(name: str):
+    raise _moved.moved_attribute(__name__, name)

@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Iterable
 
 import numpy as np
 
-from .channels import CHANNELS
-from .context import EvalContext, grid_context, supersampled_grid_context
-from .engine import Engine, EvalStats, default_engine
-from .graph import Graph
-from .graph import load as _load_graph
+from texgraph.core.channels import CHANNELS
+from texgraph.core.context import EvalContext, grid_context, supersampled_grid_context
+from texgraph.core.engine import Engine, default_engine
+from texgraph.core.graph import Graph
+from texgraph.core.graph import load as _load_graph
+from texgraph.core.stats import Stats
 
 
 def load(source: str | os.PathLike | dict, **kw) -> Graph:
@@ -22,20 +22,11 @@ def load(source: str | os.PathLike | dict, **kw) -> Graph:
     return _load_graph(source, **kw)
 
 
-def _image_root(graph: Graph):
-    from . import imageio
-
-    return imageio.using_image_root(graph.base_dir)
-
-
 def evaluate(graph: Graph | str | dict, ctx: EvalContext, channels: Iterable[str] | None = None,
-             *, engine: Engine | None = None) -> tuple[dict[str, np.ndarray], EvalStats]:
+             *, engine: Engine | None = None) -> tuple[dict[str, np.ndarray], Stats]:
     """Channels on arbitrary samples: float32 (N, 3) for colour/vector, (N,) for float.
     The arrays are read-only (shared with the engine cache)."""
-    graph = load(graph)
-    engine = engine or default_engine()
-    with _image_root(graph):
-        return engine.evaluate(graph, ctx, channels)
+    return (engine or default_engine()).evaluate(load(graph), ctx, channels)
 
 
 def bake(graph: Graph | str | dict, width: int, height: int, time: float = 0.0,
@@ -46,7 +37,8 @@ def bake(graph: Graph | str | dict, width: int, height: int, time: float = 0.0,
 
     ``supersample=n`` evaluates n x n stratified-jittered samples per pixel and averages
     them (in linear space): the expensive, accurate option; the default relies on the
-    nodes' own band-limiting (footprint = one pixel)."""
+    nodes' own band-limiting (footprint = one pixel). ``return_stats=True`` returns
+    (images, Stats) -- the same Stats type as ``render``'s."""
     width, height, n = int(width), int(height), int(supersample)
     if n == 1:
         ctx = grid_context(width, height, float(time))
@@ -59,6 +51,7 @@ def bake(graph: Graph | str | dict, width: int, height: int, time: float = 0.0,
                .astype(np.float32) for ch, a in out.items()}
     images = {ch: a.reshape((height, width, 3) if CHANNELS[ch].socket != "float"
                             else (height, width)).copy() for ch, a in out.items()}
+    stats.pixels, stats.supersample = width * height, n
     return (images, stats) if return_stats else images
 
 
@@ -73,13 +66,19 @@ def render(graph: Graph | str | dict, scene=None, width: int = 512, height: int 
     ``supersample=n`` shades n x n stratified-jittered sub-samples per pixel (footprint =
     pixel / n) and averages them in linear space before the tone map: the expensive,
     accurate option; the default relies on the nodes' band-limiting (footprint = one pixel).
+    ``return_stats=True`` returns (image, Stats), with the render fields filled in.
     """
-    from .renderer import load_scene, render_scene
+    from texgraph.renderer import load_scene, render_scene
 
     graph = load(graph)
     scene = load_scene(scene)
-    evaluate_on = functools.partial(evaluate, graph, engine=engine)  # (ctx, channels)
-    image, stats = render_scene(scene, int(width), int(height), evaluate_on, time=float(time),
-                                graph_channels=frozenset(graph.outputs), output=output,
-                                supersample=supersample)
-    return (image, stats) if return_stats else image
+    engine = engine or default_engine()
+
+    def evaluate_on(ctx, channels):  # the renderer is a leaf: it sees plain stats
+        out, stats = engine.evaluate(graph, ctx, channels)
+        return out, stats.to_dict()
+
+    image, info = render_scene(scene, int(width), int(height), evaluate_on, time=float(time),
+                               graph_channels=frozenset(graph.outputs), output=output,
+                               supersample=supersample)
+    return (image, Stats.from_render(info)) if return_stats else image

@@ -19,11 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .channels import CHANNELS
-from .errors import EvaluationError, GraphError
-
-# Data channels are written linear; the colour channels are written as 8-bit sRGB.
-LINEAR_CHANNELS = {name for name, ch in CHANNELS.items() if ch.socket != "color"}
+from texgraph.core.errors import EvaluationError, GraphError
+from texgraph.images.maps import encode_channel
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -35,26 +32,6 @@ def _size(text: str) -> tuple[int, int]:
     if not (1 <= width <= 16384 and 1 <= height <= 16384):
         raise argparse.ArgumentTypeError("size must be between 1 and 16384")
     return width, height
-
-
-def encode_channel(name: str, arr: np.ndarray) -> tuple[np.ndarray, int, bool, dict]:
-    """(pixels in [0, 1], bits, srgb, manifest entry) for one baked channel.
-
-    Colour channels: 8-bit sRGB (emission above 1 is clipped: use --npy for HDR).
-    normal: 8-bit (N + 1) / 2. height and shininess: 16-bit linear over the stated range
-    (value = offset + pixel * scale). opacity, reflectivity: 8-bit linear.
-    """
-    if name == "normal":
-        return (arr + 1.0) * 0.5, 8, False, {"encoding": "(N+1)/2", "bits": 8}
-    if name in ("height", "shininess"):
-        lo = float(arr.min()) if name == "height" else 0.0
-        hi = float(arr.max())
-        span = hi - lo if hi > lo else 1.0
-        return ((arr - lo) / span, 16, False,
-                {"encoding": "linear", "bits": 16, "offset": lo, "scale": span})
-    if name in LINEAR_CHANNELS:
-        return arr, 8, False, {"encoding": "linear", "bits": 8}
-    return arr, 8, True, {"encoding": "srgb", "bits": 8}
 
 
 class Output:
@@ -78,8 +55,8 @@ class Output:
 
 def _load_graph(args, out: Output):
     """The graph named by the GRAPH argument or ``--example NAME``; its warnings reported."""
-    from . import api
-    from .resources import example_path
+    from texgraph import api
+    from texgraph.resources import example_path
 
     source = example_path(args.example) if args.example else args.graph
     graph = api.load(source)
@@ -91,8 +68,9 @@ def _load_graph(args, out: Output):
 
 
 def cmd_bake(args, out: Output) -> int:
-    from . import api, imageio
-    from .graph import write_text_atomic
+    from texgraph import api
+    from texgraph.core.fileio import write_atomic, write_text_atomic
+    from texgraph.images import imageio
 
     graph = _load_graph(args, out)
     width, height = args.size
@@ -111,7 +89,7 @@ def cmd_bake(args, out: Output) -> int:
         if args.npy:  # atomic like the PNGs: a killed bake leaves no truncated .npy
             buf = io.BytesIO()
             np.save(buf, arr)
-            imageio.write_atomic(folder / f"{name}.npy", buf.getvalue())
+            write_atomic(folder / f"{name}.npy", buf.getvalue())
             entry["npy"] = f"{name}.npy"
         manifest["channels"][name] = entry
         out.say(f"wrote {path}")
@@ -128,7 +106,7 @@ def cmd_bake(args, out: Output) -> int:
 
 
 def _scene(args):
-    from .renderer import load_scene
+    from texgraph.renderer import load_scene
 
     scene = load_scene(Path(args.scene) if args.scene else None)
     if args.model:
@@ -137,7 +115,8 @@ def _scene(args):
 
 
 def cmd_render(args, out: Output) -> int:
-    from . import api, imageio
+    from texgraph import api
+    from texgraph.images import imageio
 
     graph = _load_graph(args, out)
     scene = _scene(args)
@@ -149,8 +128,8 @@ def cmd_render(args, out: Output) -> int:
         image, stats = api.render(graph, scene, width, height, t, "srgb8",
                                   supersample=args.supersample, return_stats=True)
         frames.append(image)
-        shaded += stats.get("points_shaded", 0)
-        for w in stats.get("warnings") or ():
+        shaded += stats.points_shaded
+        for w in stats.warnings:
             out.warn(w)
         if args.frames > 1 and not args.json:
             bar = "#" * (30 * (k + 1) // args.frames)
@@ -179,7 +158,7 @@ def cmd_validate(args, out: Output) -> int:
 
 
 def cmd_examples(args, out: Output) -> int:
-    from .resources import data_dir, example_graphs
+    from texgraph.resources import data_dir, example_graphs
 
     graphs = example_graphs()
     rows = [{"name": name, "title": data.get("name", name),
@@ -193,8 +172,8 @@ def cmd_examples(args, out: Output) -> int:
 
 
 def cmd_nodes(args, out: Output) -> int:
-    from . import nodes as _nodes  # noqa: F401
-    from .spec import REGISTRY
+    from texgraph import nodes as _nodes  # noqa: F401
+    from texgraph.core.spec import REGISTRY
 
     out.summary["nodes"] = [s.describe() for s in REGISTRY.values()]
     for spec in sorted(REGISTRY.values(), key=lambda s: (s.category, s.type)):
@@ -212,7 +191,7 @@ def cmd_nodes(args, out: Output) -> int:
 
 
 def cmd_schema(args, out: Output) -> int:
-    from .schema import graph_json_schema
+    from texgraph.core.schema import graph_json_schema
 
     schema = graph_json_schema()
     out.summary["schema"] = schema
@@ -221,8 +200,8 @@ def cmd_schema(args, out: Output) -> int:
 
 
 def cmd_warmup(args, out: Output) -> int:
-    from .kernels.compile_cache import cache_dir
-    from .warmup import default_jobs, warm_up
+    from texgraph.kernels.compile_cache import cache_dir
+    from texgraph.warmup import default_jobs, warm_up
 
     jobs = args.jobs or default_jobs()
     report = warm_up(jobs)
@@ -249,8 +228,8 @@ def _version() -> str:
 
     import numba
 
-    from . import __version__
-    from .kernels.compile_cache import cache_dir
+    from texgraph import __version__
+    from texgraph.kernels.compile_cache import cache_dir
 
     return (f"texgraph {__version__} (Python {platform.python_version()}, numba "
             f"{numba.__version__}; kernel cache: {cache_dir()})")

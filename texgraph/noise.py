@@ -1,6 +1,6 @@
 """Noise as plain array functions: Perlin 2-D/3-D/4-D, fBm, turbulence, ridged, cells.
 
-These run the same numba kernels as the procedural nodes (``texgraph.kernels.noise`` and
+These run the same numba kernels as the procedural nodes (``texgraph.kernels.gradient_noise`` and
 ``texgraph.kernels.cells``), threaded through ``texgraph.kernels.parallel.run``.
 
 >>> from texgraph import noise
@@ -22,8 +22,9 @@ Calling conventions
   tiles with that period (0 = no tiling; fractal octave i wraps at round(period * lac**i),
   exact tiling for integer lacunarity).
 * Fractal sums: octave i is noise(p * lacunarity**i + i * shift) * gain**i (shift:
-  ``texgraph.kernels.noise.OCTAVE_SHIFT``, none in w), for i < ceil(octaves); the last one is
-  weighted by the fractional part of ``octaves`` (0 <= octaves <= MAX_OCTAVES; 0 gives 0).
+  ``texgraph.kernels.gradient_noise.OCTAVE_SHIFT``, none in w), for i < ceil(octaves); the
+  last one is weighted by the fractional part of ``octaves`` (0 <= octaves <= MAX_OCTAVES;
+  0 gives 0).
   fbm sums the noise, turbulence |noise|, ridged the Musgrave ridges ((offset - |n|)**2, each
   octave weighted by clamp(feedback * previous, 0, 1)). No normalisation: with gain g and n
   octaves, fbm is bounded by about +-(1 - g**n) / (1 - g) (values mostly stay within half of
@@ -64,10 +65,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import cells as _cells
-from .kernels import noise as _k
-from .kernels.lowlevel import readonly as _ro
-from .kernels.parallel import run
+from texgraph.kernels import cells as _cells
+from texgraph.kernels import gradient_noise as _k
+from texgraph.kernels.lowlevel import readonly as _ro
+from texgraph.kernels.parallel import run
 
 MAX_OCTAVES = _k.MAX_OCTAVES
 _IDENT = _ro(np.hstack([np.eye(3), np.zeros((3, 1))]))

@@ -28,8 +28,8 @@ def example_graphs(folder: str | Path | None = None) -> dict[str, dict[str, Any]
     """name (file stem) -> graph data for every valid ``*.json`` in ``folder`` (default:
     the shipped examples), sorted by name. Files that do not parse or validate are left out
     (a broken example is not served)."""
-    from .errors import GraphError
-    from .graph import parse_json, validate
+    from texgraph.core.errors import GraphError
+    from texgraph.core.graph import parse_json, validate
 
     folder = Path(folder) if folder is not None else data_dir("examples")
     out: dict[str, dict[str, Any]] = {}

@@ -69,7 +69,7 @@ def _images() -> list[str]:
     import numpy as np
     from PIL import Image
 
-    from .imagecodec import encode_data_uri
+    from texgraph.images.imagecodec import encode_data_uri
 
     ramp = np.linspace(0.0, 1.0, 4 * 4 * 4, dtype=np.float32).reshape(4, 4, 4)
     buf = io.BytesIO()
@@ -102,8 +102,8 @@ def _animating(spec, params: dict) -> dict | None:
 
 def node_jobs(images: list[str] | None = None) -> list[Job]:
     """Bakes covering every registered node type (see the module doc)."""
-    from . import nodes as _nodes  # noqa: F401  (registers the built-in node types)
-    from .spec import REGISTRY
+    from texgraph import nodes as _nodes  # noqa: F401  (registers the built-in node types)
+    from texgraph.core.spec import REGISTRY
 
     images = _images() if images is None else images
     jobs = []
@@ -162,14 +162,14 @@ def scene_jobs(images: list[str] | None = None) -> list[Job]:
 def _cross_uri() -> str:
     import numpy as np
 
-    from .imagecodec import encode_data_uri
+    from texgraph.images.imagecodec import encode_data_uri
 
     return encode_data_uri(np.full((6, 8, 3), 0.5, np.float32))
 
 
 def example_jobs() -> list[Job]:
     """The bundled examples, each baked and rendered."""
-    from .resources import example_graphs
+    from texgraph.resources import example_graphs
 
     jobs = []
     for name, data in example_graphs().items():
@@ -184,7 +184,7 @@ def all_jobs() -> list[Job]:
 
 
 def run_job(job: Job, engine) -> None:
-    from . import api
+    from texgraph import api
 
     graph = api.load(job.graph)
     if job.render:
@@ -233,7 +233,7 @@ def _kernel_stats() -> tuple[set[str], set[str], set[str]]:
 
 def _run_share(jobs: list[Job]) -> dict[str, Any]:
     """Run ``jobs`` here; kernel statistics and failures as plain data (picklable)."""
-    from .engine import Engine
+    from texgraph.core.engine import Engine
 
     engine = Engine(cache_bytes=8 << 20)
     failures = []
@@ -277,6 +277,6 @@ def warm_up(jobs: int = 1, job_list: list[Job] | None = None) -> Report:
 def default_jobs() -> int:
     """Processes for ``texgraph warmup``: the cores, at most 2 (more only duplicates work:
     most jobs share the noise kernels)."""
-    from .kernels.parallel import threads
+    from texgraph.kernels.parallel import threads
 
     return max(1, min(2, threads(), os.cpu_count() or 1))

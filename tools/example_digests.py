@@ -36,7 +36,7 @@ def digest(arr) -> str:
 def compute(examples: Path = ROOT / "examples") -> dict[str, dict[str, str]]:
     """{example name: {"bake t=0 diffuse": sha256, ..., "render t=0": sha256, ...}}."""
     import texgraph
-    from texgraph.engine import Engine
+    from texgraph.core.engine import Engine
 
     out: dict[str, dict[str, str]] = {}
     for path in sorted(examples.glob("*.json")):

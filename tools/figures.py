@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import texgraph  # noqa: E402
-from texgraph.channels import CHANNELS  # noqa: E402
+from texgraph.core.channels import CHANNELS  # noqa: E402
 from texgraph.renderer import load_scene, render_scene  # noqa: E402
 
 OUT = ROOT / "docs" / "figures"

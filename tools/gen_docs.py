@@ -10,9 +10,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from texgraph import nodes as _nodes  # noqa: E402,F401
-from texgraph.channels import CHANNELS  # noqa: E402
-from texgraph.conditions import texts  # noqa: E402
-from texgraph.spec import REGISTRY  # noqa: E402
+from texgraph.core.channels import CHANNELS  # noqa: E402
+from texgraph.core.conditions import texts  # noqa: E402
+from texgraph.core.spec import REGISTRY  # noqa: E402
 
 
 def _fmt(v) -> str:

@@ -10,8 +10,7 @@ from typing import Any
 
 from fastapi.responses import Response
 
-from texgraph.engine import EvalStats
-from texgraph.errors import Problem
+from texgraph.core.errors import Problem
 
 from ..encode import dumps
 from ..images import check_source, graph_sources
@@ -63,7 +62,7 @@ def round_stats(value: Any) -> Any:
 def run_job(svc: Service, compute: Callable[[], tuple[Any, Any]],
             encode: Callable[[Any], Any], seconds_key: str, work: int) -> tuple[Any, dict]:
     """``compute() -> (result, stats)`` then ``encode(result)``, on the work pool. Returns
-    the payload and the JSON-safe stats: the engine's (an EvalStats or a dict), then the
+    the payload and the JSON-safe stats: the engine's (a texgraph Stats), then the
     compute time (``seconds_key``), ``encode_seconds``, ``work_estimate`` and
     ``queue_seconds``."""
 
@@ -72,7 +71,7 @@ def run_job(svc: Service, compute: Callable[[], tuple[Any, Any]],
         result, stats = compute()
         t1 = time.perf_counter()
         payload = encode(result)
-        info = stats.to_dict() if isinstance(stats, EvalStats) else dict(stats)
+        info = stats.to_dict()
         info.update({seconds_key: t1 - t0, "encode_seconds": time.perf_counter() - t1,
                      "work_estimate": work})
         return payload, info

@@ -6,7 +6,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 
 from texgraph import api
-from texgraph.errors import Problem
+from texgraph.core.errors import Problem
 
 from ..encode import channel_json, channel_png, entry_headers, npy_bytes
 from ..errors import ApiError

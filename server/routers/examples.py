@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Path, Request
 
-from texgraph.errors import Problem
+from texgraph.core.errors import Problem
 
 from ..errors import ApiError
 from ..models import ErrorResponse, ExampleList

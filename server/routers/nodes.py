@@ -6,9 +6,9 @@ from functools import lru_cache
 
 from fastapi import APIRouter
 
-from texgraph.channels import CHANNELS
-from texgraph.schema import graph_json_schema
-from texgraph.spec import REGISTRY
+from texgraph.core.channels import CHANNELS
+from texgraph.core.schema import graph_json_schema
+from texgraph.core.spec import REGISTRY
 
 from ..models import NodeList
 

@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .lowlevel import stack_array
-from .noise import _FM, _ILIM, BLOCK, load_block
+from texgraph.kernels.gradient_noise import _FM, _ILIM, BLOCK, load_block
+from texgraph.kernels.lowlevel import stack_array
 
 M32 = 0xFFFFFFFF
 

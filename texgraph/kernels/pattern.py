@@ -16,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import fastmath as fm
-from .cells import M32, cell_hash
-from .lowlevel import lut, stack_array
-from .noise import BLOCK, octave_count
+from texgraph.kernels import fastmath as fm
+from texgraph.kernels.cells import M32, cell_hash
+from texgraph.kernels.gradient_noise import BLOCK, octave_count
+from texgraph.kernels.lowlevel import lut, stack_array
 
 MAX_ROWS = 64
 _TINY = 1e-12

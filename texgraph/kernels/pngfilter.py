@@ -1,6 +1,6 @@
 """PNG scanline un-filtering (RFC 2083 / PNG spec section 9) for the 16-bit decoder.
 
-Pillow decodes 16-bit RGB, RGBA and grey+alpha PNGs to 8 bits, so ``texgraph.png16`` parses
+Pillow decodes 16-bit RGB, RGBA and grey+alpha PNGs to 8 bits, so ``texgraph.images.png16`` parses
 those files itself; this kernel reverses the per-row filters (None, Sub, Up, Average, Paeth).
 All arithmetic is on bytes modulo 256, as the spec defines it.
 """

@@ -5,7 +5,7 @@ params=(ParamSpec(name=..., kind=..., ...), ...))``); params several modules sha
 declared once in ``params`` (and the coordinate transform's in ``transform``).
 """
 
-from . import (  # noqa: F401
+from texgraph.nodes import (  # noqa: F401
     blend_nodes,
     image_nodes,
     noise_nodes,

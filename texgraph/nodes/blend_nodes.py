@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import Problem
-from ..kernels.blend import BLEND_MODES, UNBOUNDED_MODES, blend, blend_into
-from ..spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
-from ..values import describe, finite_number, suggest
+from texgraph.core.errors import Problem
+from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
+from texgraph.core.values import describe, finite_number, suggest
+from texgraph.kernels.blend import BLEND_MODES, UNBOUNDED_MODES, blend, blend_into
 
 _MODES_DOC = (
     "Blend modes (W3C Compositing and Blending Level 1, B(Cb = base, Cs = layer)): "
@@ -55,7 +55,7 @@ _MODE, _OPACITY = (f for f in LAYER_ENTRY if isinstance(f, ParamSpec))
 def expand_layers(node_id: str, params: dict[str, Any],
                   resolve: Callable[[Any, str, str], Any], problems: list[Problem]
                   ) -> tuple[dict[str, Any], dict[str, tuple[Any, str]]]:
-    """The ``layers`` node's ``expand`` hook (texgraph.spec.NodeSpec): each entry checked
+    """The ``layers`` node's ``expand`` hook (texgraph.core.spec.NodeSpec): each entry checked
     against ``LAYER_ENTRY`` (problems name ``params.layers[k].<field>``); returns the params
     with each entry reduced to its constants ``{mode, opacity}`` and the references
     ``{"layers[k].input": (ref, "color"), "layers[k].mask": (ref, "float")}``."""

@@ -1,15 +1,15 @@
 """Image-texture nodes: ``image``, ``normal_map``, ``height_to_normal``.
 
-``image`` samples a PNG/JPEG (texgraph.imageio) with MIP-mapped filtering. Its uv transform is
-uv' = R(rotation) (scale_u * u, scale_v * v) + (offset_u, offset_v): scale counts repeats
-over the uv square, rotation is counter-clockwise in degrees about uv (0, 0), offset is in
-image units (after scaling). The context footprint goes through the same linear part, so a
-tiled image is filtered for its tiled size.
+``image`` samples a PNG/JPEG (texgraph.images.imageio) with MIP-mapped filtering. Its uv
+transform is uv' = R(rotation) (scale_u * u, scale_v * v) + (offset_u, offset_v): scale
+counts repeats over the uv square, rotation is counter-clockwise in degrees about uv (0, 0),
+offset is in image units (after scaling). The context footprint goes through the same
+linear part, so a tiled image is filtered for its tiled size.
 
 Tangent space (for both normal nodes): +x along +u, +y along +v, +z out of the surface;
 (0, 0, 1) is the unperturbed normal.
 
-``source`` is a ``file`` param (texgraph.spec): the service confines it to data: URIs and its
+``source`` is a ``file`` param (texgraph.core.spec): the service confines it to data: URIs and its
 texture folder, and the node's ``cache_token`` puts the file's identity in the cache key.
 ``height_to_normal`` declares ``height`` a differential input whose step is its ``step``.
 
@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import FieldError
-from ..imageio import ImageError, file_identity, load_image, resolve_path
-from ..kernels.sample import FILTERS, WRAPS, sample
-from ..spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
+from texgraph.core.errors import FieldError
+from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
+from texgraph.images.imageio import ImageError, file_identity, load_image, resolve_path
+from texgraph.kernels.sample import FILTERS, WRAPS, sample
 
 F32 = np.float32
 

@@ -19,7 +19,7 @@ Shared conventions
   pattern nodes filter their profiles (texgraph.nodes.pattern_nodes). ``off`` point-samples.
   With a connected ``p`` the footprint is still the context's (p is assumed to vary like
   ctx.p at that scale).
-* ``active_if`` (texgraph.conditions): perlin's speed needs dims 4d; a fractal node's
+* ``active_if`` (texgraph.core.conditions): perlin's speed needs dims 4d; a fractal node's
   params need octaves > 0 (else the value is 0), gain and feedback octaves > 1 (octave 0 has
   amplitude 1, no feedback). Not marked: lacunarity at octaves <= 1 (octave 0's footprint
   fade counts lacunarity steps: it acts unless antialias is off, an "or").
@@ -32,13 +32,13 @@ import dataclasses
 
 import numpy as np
 
-from ..kernels import cells as kc
-from ..kernels import noise as kn
-from ..kernels.lowlevel import readonly as ro
-from ..kernels.parallel import run
-from ..spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register, when
-from .params import AA, FRACTAL, PERIOD, SEED, SPEED, octave_cost
-from .transform import TRANSFORM_PARAMS, footprint_scale, transform_matrix
+from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register, when
+from texgraph.kernels import cells as kc
+from texgraph.kernels import gradient_noise as kn
+from texgraph.kernels.lowlevel import readonly as ro
+from texgraph.kernels.parallel import run
+from texgraph.nodes.params import AA, FRACTAL, PERIOD, SEED, SPEED, octave_cost
+from texgraph.nodes.transform import TRANSFORM_PARAMS, footprint_scale, transform_matrix
 
 F32 = np.float32
 NO_FOOTPRINT = ro(np.zeros(1, F32))

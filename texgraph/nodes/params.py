@@ -2,7 +2,7 @@
 param has the same range, unit and doc on every node that has it.
 
 A node that needs a variant (another default, an ``active_if``) derives it with
-``dataclasses.replace`` or ``texgraph.spec.when``, never by re-declaring it. Conventions:
+``dataclasses.replace`` or ``texgraph.core.spec.when``, never by re-declaring it. Conventions:
 
 * ``SPEED``: w = time * speed is the fourth noise coordinate, in noise cells per second; it
   ``animates`` (non-zero speed makes the node time-dependent).
@@ -15,9 +15,9 @@ A node that needs a variant (another default, an ``active_if``) derives it with
 
 from __future__ import annotations
 
-from ..kernels import noise as kn
-from ..spec import ParamSpec
-from ..values import SEED_MAX
+from texgraph.core.spec import ParamSpec
+from texgraph.core.values import SEED_MAX
+from texgraph.kernels import gradient_noise as kn
 
 SPEED = ParamSpec(
     name="speed", kind="float", default=0.0,

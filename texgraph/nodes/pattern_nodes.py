@@ -17,12 +17,12 @@ import dataclasses
 
 import numpy as np
 
-from ..kernels import noise as kn
-from ..kernels import pattern as kp
-from ..kernels.lowlevel import readonly as ro
-from ..kernels.parallel import run
-from ..spec import NodeSpec, OutputSpec, ParamSpec, register, when
-from .noise_nodes import (
+from texgraph.core.spec import NodeSpec, OutputSpec, ParamSpec, register, when
+from texgraph.kernels import gradient_noise as kn
+from texgraph.kernels import pattern as kp
+from texgraph.kernels.lowlevel import readonly as ro
+from texgraph.kernels.parallel import run
+from texgraph.nodes.noise_nodes import (
     F32,
     NO_FOOTPRINT,
     P_INPUT,
@@ -33,8 +33,8 @@ from .noise_nodes import (
     points,
     transform_params,
 )
-from .params import AA, GAIN, LACUNARITY, OCTAVES, SEED, SPEED, octave_cost
-from .transform import transform_matrix
+from texgraph.nodes.params import AA, GAIN, LACUNARITY, OCTAVES, SEED, SPEED, octave_cost
+from texgraph.nodes.transform import transform_matrix
 
 _QLIM = 1e15  # pattern-space clamp (the pattern kernels clamp there too); NaN reads as 0
 

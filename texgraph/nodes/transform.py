@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..spec import ParamSpec
+from texgraph.core.spec import ParamSpec
 
 # scale_xyz, rotation and offset are ``advanced``: folded away by editors unless set
 TRANSFORM_PARAMS = (

@@ -1,7 +1,7 @@
 """Utility nodes: constants, coordinates, time, math, ramps, channel plumbing, transforms.
 
 These are whole-array numpy operations (no per-sample Python); their outputs follow the
-socket conventions of texgraph.spec (float (N,) float32, color (N, 3) float32, vector (N, 3)
+socket conventions of texgraph.core.spec (float (N,) float32, color (N, 3) float32, vector (N, 3)
 float64).
 """
 
@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..channels import LUMA
-from ..spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
-from .transform import TRANSFORM_PARAMS, apply_transform
+from texgraph.core.channels import LUMA
+from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
+from texgraph.nodes.transform import TRANSFORM_PARAMS, apply_transform
 
 F32 = np.float32
 BIG = 1e30

@@ -7,7 +7,7 @@ Its octaves, lacunarity, gain, seed and speed are the shared declarations of
 texgraph.nodes.params (speed in noise cells per second); its work per sample is its octaves.
 
 amplitude 0 or octaves 0 returns p unchanged, so every other param declares
-``active_if`` both non-zero (texgraph.conditions); gain also needs octaves > 1 (octave 0 has
+``active_if`` both non-zero (texgraph.core.conditions); gain also needs octaves > 1 (octave 0 has
 amplitude 1). lacunarity is not marked for octaves <= 1: the footprint fade of octave 0 is
 counted in lacunarity steps.
 """
@@ -18,11 +18,11 @@ import dataclasses
 
 import numpy as np
 
-from ..kernels import noise as kn
-from ..spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register, when
-from ..values import SEED_MAX
-from .noise_nodes import fractal, scaled_footprint
-from .params import GAIN, LACUNARITY, OCTAVES, SEED, SPEED, octave_cost
+from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register, when
+from texgraph.core.values import SEED_MAX
+from texgraph.kernels import gradient_noise as kn
+from texgraph.nodes.noise_nodes import fractal, scaled_footprint
+from texgraph.nodes.params import GAIN, LACUNARITY, OCTAVES, SEED, SPEED, octave_cost
 
 _IDENT = np.hstack([np.eye(3), np.zeros((3, 1))])  # [I | 0]: q = scale * p in the kernel
 _AMP, _OCT = ("amplitude", "!=", 0.0), ("octaves", ">", 0.0)

@@ -1,9 +1,9 @@
 """Environment maps for reflection mapping and backgrounds.
 
-Lookups go through ``texgraph.envmap`` (lat-long: u = 0.5 + atan2(d.x, -d.z) / 2 pi,
+Lookups go through ``texgraph.images.envmap`` (lat-long: u = 0.5 + atan2(d.x, -d.z) / 2 pi,
 v = 0.5 + asin(d.y) / pi, so the image centre looks along -z; cube crosses as described
 there). ``rotation`` turns the environment by that many degrees about +y (counter-clockwise
-seen from above); ``intensity`` scales it. Images come from ``texgraph.imageio`` (imported
+seen from above); ``intensity`` scales it. Images come from ``texgraph.images.imageio`` (imported
 lazily), decoded to linear RGB; the built-in ``sky`` is baked once into a 1024 x 512 lat-long.
 
 Reflection mapping: R = 2 (N.V) N - V (V reflected about N), colour += reflectivity * env(R).
@@ -59,6 +59,16 @@ def sky_latlong(sky, size=SKY_SIZE) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
+def _array_pyramid(env):
+    """The mip pyramid of a from_array environment, built once per environment object. It is
+    kept in the instance ``__dict__`` (as functools.cached_property would), which pydantic
+    leaves out of eq, hash and dumps."""
+    pyr = env.__dict__.get("_mips")
+    if pyr is None:
+        pyr = env.__dict__["_mips"] = _pyramid(env._array, "scene.environment")
+    return pyr
+
+
 def _sky_pyramid(sky):
     """Mip pyramid of a baked ``Sky`` (a frozen, hashable model) with intensity and rotation
     reset: both apply at lookup, so skies differing only there share one bake."""
@@ -77,7 +87,7 @@ class EnvironmentMap:
         self._ry = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
     def lookup(self, directions: np.ndarray) -> np.ndarray:
-        from texgraph import envmap
+        from texgraph.images import envmap
 
         d = np.asarray(directions, np.float64) @ self._ry  # world -> environment: Ry^T d
         if self.layout == "latlong":
@@ -91,7 +101,7 @@ class EnvironmentMap:
 def _image_root(base_dir):
     if base_dir is None:
         return contextlib.nullcontext()  # keep the caller's image root (server, API)
-    from texgraph import imageio
+    from texgraph.images import imageio
 
     return imageio.using_image_root(base_dir)
 
@@ -104,9 +114,9 @@ def load_environment(env, base_dir: str | None = None) -> EnvironmentMap:
         return EnvironmentMap(pyr, "latlong", env.intensity, env.rotation)
     layout = "latlong" if env.type == "latlong" else "cross"
     if env._array is not None:
-        pyr = env._mips  # built once per from_array environment
+        pyr = _array_pyramid(env)
     elif env.image:
-        from texgraph import imageio
+        from texgraph.images import imageio
 
         try:
             with _image_root(base_dir):
@@ -116,7 +126,7 @@ def load_environment(env, base_dir: str | None = None) -> EnvironmentMap:
     else:
         raise SceneError([(where + ".image", "an image source is required")])
     if layout == "cross":
-        from texgraph import envmap
+        from texgraph.images import envmap
 
         try:
             envmap.cross_layout(pyr.width, pyr.height)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from texgraph.context import EvalContext
+from texgraph.core.context import EvalContext
 from texgraph.kernels.parallel import run
 from texgraph.renderer.camera import CameraSetup, rotation_matrix, setup_camera
 from texgraph.renderer.raycast import CASTERS

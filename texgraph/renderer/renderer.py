@@ -22,7 +22,7 @@ import time as _time
 
 import numpy as np
 
-from texgraph.channels import CHANNELS
+from texgraph.core.channels import CHANNELS
 from texgraph.kernels.parallel import run
 from texgraph.kernels.shade import F32_MAX, perturb_kernel, shade_kernel
 from texgraph.renderer.environment import load_environment
@@ -69,7 +69,7 @@ class _Stats:
             self.d["warnings"].append(msg)
 
     def add(self, ctx, channels, st) -> None:
-        st = st.to_dict() if hasattr(st, "to_dict") else (st or {})
+        st = st or {}  # evaluate's stats as plain data (texgraph.core.stats.Stats.to_dict)
         self.d["nodes_evaluated"] += int(st.get("nodes_evaluated", 0))
         self.d["nodes_cached"] += int(st.get("nodes_cached", 0))
         for k, v in (st.get("node_times") or {}).items():

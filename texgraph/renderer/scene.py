@@ -16,14 +16,13 @@ error into a :class:`SceneError` whose lines name the offending field, e.g.
 
 from __future__ import annotations
 
-import functools
 import json
 from pathlib import Path
 from typing import Annotated, Any, Literal, Self, get_args
 
 from pydantic import BeforeValidator, Field, PrivateAttr, Strict, ValidationError, model_validator
 
-from texgraph.channels import MAX_SHININESS
+from texgraph.core.channels import MAX_SHININESS
 from texgraph.renderer._base import MAX_LIGHTS, RGB, RGB01, NonNeg, Unit, Vec3, _Model, _nonzero
 from texgraph.renderer.lights import Ambient, Directional, Light
 
@@ -150,14 +149,6 @@ class _ImageEnv(_EnvBase):
         env._array = array
         return env
 
-    @functools.cached_property
-    def _mips(self):
-        """The mip pyramid of ``_array``, built on first use. A cached_property lives in the
-        instance ``__dict__``, which pydantic leaves out of eq, hash and dumps."""
-        from texgraph.renderer.environment import _pyramid
-
-        return _pyramid(self._array, "scene.environment")
-
 
 class LatLong(_ImageEnv):
     """Equirectangular panorama: column centre (u = 0.5) looks along -z, +x to the right,
@@ -169,7 +160,7 @@ class LatLong(_ImageEnv):
 
 class CubeMap(_ImageEnv):
     """A cube cross image (4:3 horizontal or 3:4 vertical, faces as seen from inside; the
-    layout of texgraph.envmap, see docs/scene.md)."""
+    layout of texgraph.images.envmap, see docs/scene.md)."""
 
     type: Literal["cubemap"] = "cubemap"
 

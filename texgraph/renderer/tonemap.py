@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from texgraph.imagecodec import SRGB8_THRESHOLDS
+from texgraph.images.imagecodec import SRGB8_THRESHOLDS
 from texgraph.kernels.parallel import run
 from texgraph.kernels.shade import F32_MAX
 

@@ -14,39 +14,19 @@ import hashlib
 import json
 import time as _time
 from collections.abc import Iterable
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import diagnostics
-from .cache import ResultCache
-from .channels import CHANNELS, LUMA
-from .context import EvalContext
-from .errors import EvaluationError, FieldError, GraphError, Problem
-from .graph import Graph, Link, Literal, Ref
+from texgraph.core import diagnostics
+from texgraph.core.cache import ResultCache
+from texgraph.core.channels import CHANNELS, LUMA
+from texgraph.core.context import EvalContext
+from texgraph.core.errors import EvaluationError, FieldError, GraphError, Problem
+from texgraph.core.fileio import using_image_root
+from texgraph.core.graph import Graph, Link, Literal, Ref
+from texgraph.core.stats import Stats
 
 FLOAT_LIMIT = np.float32(1e30)
-
-
-@dataclass
-class EvalStats:
-    """What one evaluation did. ``warnings`` (text, no duplicates): the graph's warnings
-    (set params / inputs that have no effect, ``Graph.warnings``), then those raised while
-    evaluating (e.g. non-finite values replaced); a fully cached answer still has the
-    graph's."""
-
-    nodes_evaluated: int = 0
-    nodes_cached: int = 0
-    node_times: dict[str, float] = field(default_factory=dict)
-    evaluated: list[str] = field(default_factory=list)
-    cached: list[str] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)
-    seconds: float = 0.0
-
-    def to_dict(self) -> dict:
-        return {"nodes_evaluated": self.nodes_evaluated, "nodes_cached": self.nodes_cached,
-                "node_times": {k: round(v, 6) for k, v in self.node_times.items()},
-                "warnings": list(self.warnings), "seconds": round(self.seconds, 6)}
 
 
 def convert(value: np.ndarray, src: str, dst: str) -> np.ndarray:
@@ -168,10 +148,16 @@ class Engine:
 
     # -- evaluation --------------------------------------------------------------------
     def evaluate(self, graph: Graph, ctx: EvalContext, channels: Iterable[str] | None = None,
-                 ) -> tuple[dict[str, np.ndarray], EvalStats]:
+                 ) -> tuple[dict[str, np.ndarray], Stats]:
         """Channels as read-only float32 arrays ((N, 3) colour/vector, (N,) float), defaulted
-        and clamped per texgraph.channels, plus stats. ``channels=None`` means the channels
-        the graph sets. The arrays may be shared with the cache: copy before writing."""
+        and clamped per texgraph.core.channels, plus stats. ``channels=None`` means the channels
+        the graph sets. The arrays may be shared with the cache: copy before writing.
+        Relative file params resolve in the graph's ``base_dir`` (texgraph.core.fileio)."""
+        with using_image_root(graph.base_dir):
+            return self._evaluate(graph, ctx, channels)
+
+    def _evaluate(self, graph: Graph, ctx: EvalContext, channels: Iterable[str] | None
+                  ) -> tuple[dict[str, np.ndarray], Stats]:
         t0 = _time.perf_counter()
         wanted = list(graph.outputs) if channels is None else list(channels)
         for ch in wanted:
@@ -179,7 +165,7 @@ class Engine:
                 raise GraphError(Problem(None, f"channels.{ch}", "unknown channel; channels "
                                          "are " + ", ".join(CHANNELS)))
         roots = channel_roots(graph, wanted)
-        stats = EvalStats()
+        stats = Stats()
         root_nodes = [r.node for r in roots.values() if isinstance(r, Link)]
         order = cull(graph, root_nodes)
         hashes = self.node_hashes(graph, order, ctx.time)
@@ -205,10 +191,10 @@ class Engine:
         return channels_out, stats
 
     def evaluate_node(self, graph: Graph, node_id: str, ctx: EvalContext
-                      ) -> tuple[dict[str, np.ndarray], EvalStats]:
+                      ) -> tuple[dict[str, np.ndarray], Stats]:
         """All outputs of one node (and what it needs) on ``ctx``."""
-        stats = EvalStats()
-        with diagnostics.collect() as warnings:
+        stats = Stats()
+        with using_image_root(graph.base_dir), diagnostics.collect() as warnings:
             results = self._run(graph, ctx, [node_id], stats)
         stats.warnings = graph_warnings(graph, warnings)
         return results[node_id], stats
@@ -227,7 +213,7 @@ class Engine:
                 stack.extend(needed[nid])
         return needed
 
-    def _run(self, graph: Graph, ctx: EvalContext, roots: list[str], stats: EvalStats,
+    def _run(self, graph: Graph, ctx: EvalContext, roots: list[str], stats: Stats,
              order: list[str] | None = None, hashes: dict[str, str] | None = None,
              ) -> dict[str, dict[str, np.ndarray]]:
         if order is None:
@@ -271,7 +257,7 @@ class Engine:
                 if isinstance(r, Link) and name not in diff}
 
     def _eval_node(self, graph: Graph, nid: str, ctx: EvalContext,
-                   results: dict[str, dict[str, np.ndarray]], stats: EvalStats,
+                   results: dict[str, dict[str, np.ndarray]], stats: Stats,
                    hashes: dict[str, str]) -> dict[str, np.ndarray]:
         node = graph.nodes[nid]
         spec = node.spec
@@ -307,7 +293,7 @@ class Engine:
         return checked
 
     def _node_inputs(self, graph: Graph, nid: str, ctx: EvalContext,
-                     results: dict[str, dict[str, np.ndarray]], stats: EvalStats,
+                     results: dict[str, dict[str, np.ndarray]], stats: Stats,
                      hashes: dict[str, str]) -> dict[str, np.ndarray | None]:
         """The adapter's ``inputs``: each declared input converted to its socket (None for
         an unconnected context-provided one), differential inputs on the context stacked

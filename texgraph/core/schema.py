@@ -6,7 +6,7 @@ One model per node type (``type`` literal, typed ``params`` with ranges and docs
 ``file`` param is a string marked ``"x-texgraph-kind": "file"``. ``texgraph schema`` and
 ``GET /api/schema`` print ``graph_json_schema()``.
 Semantic checks the schema cannot express (links resolve, no cycles, socket conversions) are
-done by texgraph.graph.validate, which gives the error messages users see.
+done by texgraph.core.graph.validate, which gives the error messages users see.
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
-from . import nodes as _nodes  # noqa: F401
-from .channels import CHANNELS
-from .graph import ID_PATTERN
-from .spec import REGISTRY, InputSpec, ParamSpec
-from .values import SEED_MAX
+from texgraph import nodes as _nodes  # noqa: F401
+from texgraph.core.channels import CHANNELS
+from texgraph.core.graph import ID_PATTERN
+from texgraph.core.spec import REGISTRY, InputSpec, ParamSpec
+from texgraph.core.values import SEED_MAX
 
 Number = Annotated[float, Field(allow_inf_nan=False)]
 Triple = tuple[Number, Number, Number]

@@ -14,7 +14,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
-from .spec import ParamSpec
+from texgraph.core.spec import ParamSpec
 
 MAX_STRING = 64 << 20  # a param string (e.g. an embedded data: URI) is at most 64 MiB
 MAX_LIST = 100_000

@@ -45,8 +45,8 @@ import math
 import numpy as np
 from numba import njit
 
-from . import fastmath
-from .lowlevel import gfield, lut, stack_array
+from texgraph.kernels import fastmath
+from texgraph.kernels.lowlevel import gfield, lut, stack_array
 
 BLOCK = 256
 MAX_OCTAVES = 16

@@ -12,9 +12,9 @@ param's value with ``value``; ``in`` tests membership in a tuple of values. Nume
 a numeric param (float, int, seed) and a number; an enum param's values must be among its
 choices. Only conjunctions are expressible: an "a or b" dependency is left undeclared.
 
-``node_warnings`` turns each set value of a node that has no effect into a ``Problem``
-warning, e.g. ``node 'n': params.speed: speed = 1 has no effect unless dims is '4d' (dims is
-'3d')`` (``graph.validate`` collects them as ``Graph.warnings``). ``describe`` gives the JSON
+``warning`` words the ``Problem`` for a set value that has no effect, e.g. ``node 'n':
+params.speed: speed = 1 has no effect unless dims is '4d' (dims is '3d')``;
+``texgraph.core.graph.node_warnings`` finds them (``Graph.warnings``). ``describe`` gives the JSON
 form (``/api/nodes``), ``text`` the prose form (docs, messages). Pure Python: no numpy.
 """
 
@@ -26,7 +26,7 @@ import operator
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from .errors import Problem
+from texgraph.core.errors import Problem
 
 Condition = tuple[str, str, Any]
 
@@ -114,41 +114,15 @@ def texts(conditions: Iterable[Condition]) -> str:
     return " and ".join(text(c) for c in conditions)
 
 
-def node_warnings(node: Any) -> list[Problem]:
-    """Warnings for one validated ``graph.Node``: each param whose value differs from its
-    default, and each input that is linked or set to a non-default literal, while its
-    ``active_if`` does not hold. Editor-only fields (doc, label) play no part."""
-    from .graph import Literal  # graph and values import spec, which imports this module
-    from .values import check_literal, check_param
-
-    spec, params = node.spec, node.params
-    out = []
-    for p in spec.params:
-        if p.active_if and params[p.name] != check_param(p, p.default):
-            out += _warning(node.id, "params", p.name, show(params[p.name]), p.active_if,
-                            params)
-    for i in spec.inputs:
-        ref = node.inputs.get(i.name)
-        if not i.active_if or ref is None:
-            continue
-        if isinstance(ref, Literal):
-            if i.default is not None and ref.value == check_literal(i.socket, i.default):
-                continue
-            shown = show(ref.value)
-        else:
-            shown = repr(str(ref))
-        out += _warning(node.id, "inputs", i.name, shown, i.active_if, params)
-    return out
-
-
-def _warning(node_id: str, group: str, name: str, value: str, conditions: tuple,
-             params: dict[str, Any]) -> list[Problem]:
-    """[the warning] when a condition fails, else []. The message names the field and its
-    value, every condition, and the current value of each param whose condition fails."""
+def warning(node_id: str, group: str, name: str, value: str, conditions: tuple,
+            params: dict[str, Any]) -> Problem | None:
+    """The warning for field ``group.name`` (shown as ``value``) when a condition fails, else
+    None. The message names the field and its value, every condition, and the current value
+    of each param whose condition fails."""
     bad = failing(conditions, params)
     if not bad:
-        return []
+        return None
     now = ", ".join(f"{other} is {show(params[other])}"
                     for other in dict.fromkeys(c[0] for c in bad))
-    return [Problem(node_id, f"{group}.{name}",
-                    f"{name} = {value} has no effect unless {texts(conditions)} ({now})")]
+    return Problem(node_id, f"{group}.{name}",
+                   f"{name} = {value} has no effect unless {texts(conditions)} ({now})")

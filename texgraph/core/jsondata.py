@@ -1,5 +1,5 @@
 """Reading graph JSON strictly: duplicate keys, NaN / Infinity and bad text are refused as
-``GraphError`` problems (re-exported by texgraph.graph, which uses both)."""
+``GraphError`` problems (re-exported by texgraph.core.graph, which uses both)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import math
 from typing import Any
 
-from .errors import GraphError, Problem
+from texgraph.core.errors import GraphError, Problem
 
 
 def parse_json(text: str | bytes) -> Any:

@@ -1,6 +1,6 @@
 """Image codecs: sRGB transfer functions, PNG/JPEG decoding to integer codes, PNG encoding.
 
-The public entry points are re-exported by ``texgraph.imageio`` (which also owns the size
+The public entry points are re-exported by ``texgraph.images.imageio`` (which also owns the size
 limits); this module takes its limits as arguments.
 
 Colour transfer (IEC 61966-2-1, the sRGB standard), on values in [0, 1]:
@@ -19,15 +19,14 @@ from __future__ import annotations
 import base64
 import functools
 import io
-import os
 import struct
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageOps
 
-from texgraph import png16
+from texgraph.core.fileio import write_atomic
+from texgraph.images import png16
 
 
 class ImageError(ValueError):
@@ -251,41 +250,6 @@ def save_animation(path, frames, fps: float = 24.0) -> Path:
     ims[0].save(buf, fmt, save_all=True, append_images=ims[1:], loop=0,
                 duration=max(1, round(1000.0 / max(fps, 1e-3))))
     return write_atomic(path, buf.getvalue())
-
-
-def write_atomic(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` so readers see the old file or the complete new one: the
-    bytes go to a temporary file in the same folder, are fsync'ed, then ``os.replace`` it.
-    An interrupted write never leaves a truncated file under the final name."""
-    path = Path(path)
-    folder = path.parent
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fchmod(f.fileno(), 0o644)
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with _suppress_oserror():
-            os.unlink(tmp)
-        raise
-    with _suppress_oserror():  # make the rename itself durable (not possible on every FS)
-        dfd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    return path
-
-
-class _suppress_oserror:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, kind, exc, tb):
-        return kind is not None and issubclass(kind, OSError)
 
 
 def encode_data_uri(image, bits: int = 8, srgb: bool = True) -> str:

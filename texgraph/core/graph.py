@@ -7,7 +7,7 @@ A graph file is JSON (see docs/format.md)::
 
 ``load`` turns a path, JSON text or dict into a validated ``Graph`` or raises ``GraphError``
 listing every problem, each naming the node id and the param/input it is about. A graph that
-loads may still carry ``warnings``: set values that have no effect (texgraph.conditions).
+loads may still carry ``warnings``: set values that have no effect (texgraph.core.conditions).
 Links are ``"id"`` (the node's first output) or ``"id.output"``.
 """
 
@@ -22,15 +22,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import nodes as _nodes  # noqa: F401  (registers every node type)
-from .channels import CHANNELS
-from .conditions import node_warnings
-from .errors import GraphError, Problem
-from .imageio import write_atomic
-from .jsondata import nonfinite as _nonfinite
-from .jsondata import parse_json
-from .spec import REGISTRY, NodeSpec
-from .values import check_literal, check_param, describe, suggest
+from texgraph import nodes as _nodes  # noqa: F401  (registers every node type)
+from texgraph.core import conditions
+from texgraph.core.channels import CHANNELS
+from texgraph.core.errors import GraphError, Problem
+from texgraph.core.fileio import write_text_atomic
+from texgraph.core.jsondata import nonfinite as _nonfinite
+from texgraph.core.jsondata import parse_json
+from texgraph.core.spec import REGISTRY, NodeSpec
+from texgraph.core.values import check_literal, check_param, describe, suggest
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("texgraph", "name", "description", "nodes", "outputs")
@@ -106,12 +106,6 @@ class Graph:
 
     def socket_of(self, link: Link) -> str:
         return self.nodes[link.node].spec.output(link.output).socket  # type: ignore[union-attr]
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write UTF-8 text atomically (imageio.write_atomic), creating the folder if needed."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, text.encode("utf-8"))
 
 
 def load(source: str | os.PathLike | dict, *, base_dir: str | os.PathLike | None = None,
@@ -284,6 +278,30 @@ def find_cycle(deps: dict[str, list[str]]) -> list[str] | None:
                 stack.append((nxt, iter(deps.get(nxt, ()))))
                 path.append(nxt)
     return None
+
+
+def node_warnings(node: Node) -> list[Problem]:
+    """Warnings for one validated node: each param whose value differs from its default, and
+    each input that is linked or set to a non-default literal, while its ``active_if`` does
+    not hold (texgraph.core.conditions). Editor-only fields play no part."""
+    spec, params = node.spec, node.params
+    out = []
+    for p in spec.params:
+        if p.active_if and params[p.name] != check_param(p, p.default):
+            out.append(conditions.warning(node.id, "params", p.name,
+                                          conditions.show(params[p.name]), p.active_if, params))
+    for i in spec.inputs:
+        ref = node.inputs.get(i.name)
+        if not i.active_if or ref is None:
+            continue
+        if isinstance(ref, Literal):
+            if i.default is not None and ref.value == check_literal(i.socket, i.default):
+                continue
+            shown = conditions.show(ref.value)
+        else:
+            shown = repr(str(ref))
+        out.append(conditions.warning(node.id, "inputs", i.name, shown, i.active_if, params))
+    return [w for w in out if w is not None]
 
 
 def validate(data: Any, *, base_dir: Path | None = None, max_nodes: int = MAX_NODES) -> Graph:

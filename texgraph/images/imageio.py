@@ -30,14 +30,12 @@ from __future__ import annotations
 
 import base64
 import binascii
-import contextlib
 import hashlib
 import os
 import re
 import stat
 import threading
 from collections import OrderedDict
-from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import NamedTuple
@@ -45,8 +43,9 @@ from typing import NamedTuple
 import numpy as np
 from PIL import Image
 
-from texgraph import diagnostics
-from texgraph.imagecodec import (  # noqa: F401  (re-exported API)
+from texgraph.core import diagnostics
+from texgraph.core.fileio import image_root, using_image_root  # noqa: F401  (re-exported)
+from texgraph.images.imagecodec import (  # noqa: F401  (re-exported API)
     SRGB8_TO_LINEAR,
     ImageError,
     codes_to_linear_rgba,
@@ -70,20 +69,9 @@ COLORSPACES = ("srgb", "linear")
 
 Image.MAX_IMAGE_PIXELS = MAX_PIXELS
 
-image_root: ContextVar[Path | None] = ContextVar("texgraph_image_root", default=None)
 
 _DATA_URI = re.compile(r"data:image/(png|jpeg|jpg)((?:;[A-Za-z0-9=._+-]+)*);base64,", re.I)
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
-
-
-@contextlib.contextmanager
-def using_image_root(path):
-    """Within the block, relative image paths resolve inside ``path`` (None: refuse paths)."""
-    token = image_root.set(None if path is None else Path(path))
-    try:
-        yield
-    finally:
-        image_root.reset(token)
 
 
 def _limits(max_bytes, max_pixels) -> tuple[int, int]:

@@ -32,7 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from . import conditions
+from texgraph.core import conditions
 
 SOCKETS = ("float", "color", "vector")
 PARAM_KINDS = ("float", "int", "bool", "enum", "color", "vector", "seed", "stops", "string",
@@ -48,7 +48,7 @@ class ParamSpec:
     text shown to users ("uv", "degrees", "1/unit", "octaves"...). ``soft_max`` is the top of a
     UI slider where the hard ``max`` is much larger. ``active_if``: conditions
     ``(other_param, op, value)`` on the node's other params, all of which must hold for this
-    param to have any effect (texgraph.conditions; checked by ``register``).
+    param to have any effect (texgraph.core.conditions; checked by ``register``).
 
     Kinds: ``string`` is free text; ``file`` is a reference to an outside file (an image): a
     ``data:`` URI or a path relative to the graph's folder. The service accepts it only as a

@@ -3,9 +3,9 @@ page (issue 12, part 1).
 
 * The core's evaluation and validation (texgraph/core/engine.py, graph.py), the service
   (server/) and the web page name no node type and no node param: their string literals
-  (collected with ``ast``, so comments and docstrings do not count; for the page, quoted identifiers) are checked
-  against the names the registry declares, with a short list of words that are something
-  else there (each with its reason).
+  (collected with ``ast``, so comments and docstrings do not count; for the page, quoted
+  identifiers) are checked against the names the registry declares, with a short list of
+  words that are something else there (each with its reason).
 * Each declaration field is in ``/api/nodes`` and does its job: ``advanced``, ``animates``
   (``NodeSpec.time_dependent`` derived from it, or a custom rule), ``file`` params (the
   service confines them whatever their name), ``limit`` and ``cost`` (the service's

@@ -1,15 +1,14 @@
-"""Node declarations; importing this package registers every node type.
+"""Node declarations; importing this package registers every built-in node type.
 
-Each module declares its nodes with keyword arguments and full names (``NodeSpec(type=...,
+Every module of this package is imported (in name order), so a new built-in node needs its
+own module -- or an existing one -- and nothing else: no list here to edit. Each module
+declares its nodes with keyword arguments and full names (``NodeSpec(type=...,
 params=(ParamSpec(name=..., kind=..., ...), ...))``); params several modules share are
 declared once in ``params`` (and the coordinate transform's in ``transform``).
 """
 
-from texgraph.nodes import (  # noqa: F401
-    blend_nodes,
-    image_nodes,
-    noise_nodes,
-    pattern_nodes,
-    utility,
-    warp,
-)
+import importlib
+import pkgutil
+
+for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+    importlib.import_module(f"{__name__}.{_info.name}")

@@ -11,6 +11,12 @@ from .kernels import compile_cache as _compile_cache
 
 CACHE_RULE = _compile_cache.configure()
 
+# The declaration API first: plugin modules (texgraph.plugins) import it while the rest of the
+# package is still being imported.
+from .plugins import register_node
+from .spec import InputSpec, NodeSpec, OutputSpec, ParamSpec
+
+# isort: split
 from . import noise
 from .api import bake, evaluate, load, render
 from .context import EvalContext, grid_context, points_context
@@ -20,5 +26,5 @@ from .graph import Graph
 
 __all__ = ["bake", "evaluate", "load", "render", "noise", "EvalContext", "grid_context",
            "points_context", "Engine", "EvalStats", "EvaluationError", "GraphError", "Problem",
-           "Graph"]
+           "Graph", "NodeSpec", "InputSpec", "OutputSpec", "ParamSpec", "register_node"]
 __version__ = "0.1.0"

@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
+from texgraph import plugins
 from texgraph.engine import channel_roots, cull
 from texgraph.errors import Problem
 from texgraph.graph import Graph, Link
@@ -69,13 +70,20 @@ def param_limits() -> dict[tuple[str, str], str]:
 
 def check_declared_limits(s: Settings) -> None:
     """Refuse (ValueError naming node type, param and limit) a param declaring a limit that
-    is no numeric service setting: checked when the service starts, not per request."""
+    is no numeric service setting: checked when the service starts, not per request. A
+    plugin's node declaring one withdraws that plugin instead (texgraph.plugins.withdraw:
+    reported by name, the service starts without its node types)."""
     for (ntype, name), limit in param_limits().items():
         value = getattr(s, limit, None)
-        if limit not in type(s).model_fields or not isinstance(value, (int, float)) \
-                or isinstance(value, bool):
-            raise ValueError(f"node type {ntype!r}: param {name!r} declares the limit "
-                             f"{limit!r}, which is not a service limit")
+        if ntype in REGISTRY and (limit not in type(s).model_fields
+                                  or not isinstance(value, (int, float))
+                                  or isinstance(value, bool)):
+            problem = (f"node type {ntype!r}: param {name!r} declares the limit {limit!r}, "
+                       "which is not a service limit")
+            owner = plugins.origin(ntype)
+            if owner is None:
+                raise ValueError(problem)
+            plugins.withdraw(owner, problem)
 
 
 def _levels(graph: Graph, roots: Iterable[tuple[str, int]]) -> dict[str, set[int]]:

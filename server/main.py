@@ -18,6 +18,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.routing import Match, Mount
 
 import texgraph
+from texgraph import plugins
 
 from . import errors
 from .openapi import openapi_builder
@@ -101,5 +102,7 @@ def serve(host: str = "127.0.0.1", port: int = 8000, textures: str | None = None
     print(f"texgraph editor: {url}   (API docs: {url}docs)", flush=True)
     if settings.textures:
         print(f"textures from {settings.textures}", flush=True)
+    for line in plugins.lines():  # loaded, failed (reported, not fatal) or disabled
+        print(line, flush=True)
     uvicorn.run(app, host=host, port=port, log_level="info")
     return 0

@@ -117,6 +117,28 @@ class NodeList(BaseModel):
     channels: list[dict[str, Any]] = Field(description="material channels")
 
 
+class PluginLoaded(BaseModel):
+    name: str = Field(description="entry point name (group texgraph.nodes)")
+    module: str = Field(description="the module the entry point names")
+    distribution: str = Field(description="the distribution declaring it: name version")
+    nodes: list[str] = Field(description="the node types it registered")
+
+
+class PluginFailed(BaseModel):
+    name: str = Field(description="entry point name (group texgraph.nodes)")
+    module: str = Field(description="the module the entry point names")
+    distribution: str = Field(description="the distribution declaring it: name version")
+    error: str = Field(description="why it failed to load, or was withdrawn")
+
+
+class Plugins(BaseModel):
+    enabled: bool = Field(description="false when TEXGRAPH_PLUGINS=0 disables loading")
+    loaded: list[PluginLoaded]
+    failed: list[PluginFailed] = Field(description="plugins that failed to import, clashed "
+                                                   "or declared what the service cannot "
+                                                   "honour; their node types are absent")
+
+
 class Health(BaseModel):
     status: Literal["ok"]
     version: str
@@ -125,3 +147,4 @@ class Health(BaseModel):
     busy: int = Field(description="bakes/renders running or queued")
     cache: dict[str, int]
     limits: dict[str, int | float]
+    plugins: Plugins = Field(description="node-type plugins (docs/plugins.md)")

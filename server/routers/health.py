@@ -1,10 +1,11 @@
-"""GET /api/health: liveness, warm-up state, cache and limits."""
+"""GET /api/health: liveness, warm-up state, cache, limits and plugins."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
 import texgraph
+from texgraph import plugins
 
 from ..models import Health
 from ..service import service
@@ -20,4 +21,4 @@ async def health(request: Request) -> dict:
             "textures": svc.settings.textures is not None, "busy": svc.pool.pending,
             "cache": {"bytes": cache.bytes, "max_bytes": cache.max_bytes, "items": len(cache),
                       "hits": cache.hits, "misses": cache.misses},
-            "limits": svc.settings.limits()}
+            "limits": svc.settings.limits(), "plugins": plugins.report()}

@@ -194,11 +194,15 @@ def cmd_examples(args, out: Output) -> int:
 
 def cmd_nodes(args, out: Output) -> int:
     from . import nodes as _nodes  # noqa: F401
+    from . import plugins
     from .spec import REGISTRY
 
     out.summary["nodes"] = [s.describe() for s in REGISTRY.values()]
+    out.summary["plugins"] = plugins.report()
     for spec in sorted(REGISTRY.values(), key=lambda s: (s.category, s.type)):
-        out.say(f"{spec.type} [{spec.category}]: {spec.doc}")
+        owner = plugins.origin(spec.type)
+        out.say(f"{spec.type} [{spec.category}{f', plugin {owner}' if owner else ''}]: "
+                f"{spec.doc}")
         for i in spec.inputs:
             out.say(f"    input  {i.name} ({i.socket}): {i.doc}")
         for o in spec.outputs:
@@ -208,6 +212,8 @@ def cmd_nodes(args, out: Output) -> int:
             ch = f" {{{', '.join(p.choices)}}}" if p.choices else ""
             unit = f" {p.unit}" if p.unit else ""
             out.say(f"    param  {p.name} ({p.kind}{ch}{rng}{unit}) = {p.default!r}: {p.doc}")
+    for line in plugins.lines():
+        out.say(line)
     return 0
 
 
@@ -249,11 +255,11 @@ def _version() -> str:
 
     import numba
 
-    from . import __version__
+    from . import __version__, plugins
     from .kernels.compile_cache import cache_dir
 
-    return (f"texgraph {__version__} (Python {platform.python_version()}, numba "
-            f"{numba.__version__}; kernel cache: {cache_dir()})")
+    return "\n".join([f"texgraph {__version__} (Python {platform.python_version()}, numba "
+                      f"{numba.__version__}; kernel cache: {cache_dir()})", *plugins.lines()])
 
 
 class _Version(argparse.Action):
@@ -277,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  epilog="exit codes: 0 ok, 1 invalid input or failed work, "
                                         "2 usage (docs/cli.md)")
     ap.add_argument("--version", action=_Version, nargs=0,
-                    help="print the version and the kernel cache folder")
+                    help="print the version, the kernel cache folder and the plugins")
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("bake", parents=[common], help="bake a graph's channels to PNG files")
     _graph_args(b)

@@ -1,15 +1,24 @@
 """Write docs/nodes.md, the node reference, from the registry (run by `make docs`;
-tests/test_docs.py checks that the committed file is current)."""
+tests/test_docs.py checks that the committed file is current).
+
+docs/nodes.md documents the built-in node types only, whatever plugins are installed, so
+that it does not depend on the machine. ``--plugins`` documents the installed plugins' node
+types too (``--plugins NAME ...``: only those plugins' nodes, by entry point name), on
+stdout or into ``--out FILE``: a plugin's own reference.
+"""
 
 from __future__ import annotations
 
+import argparse
 import sys
+from collections.abc import Collection
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from texgraph import nodes as _nodes  # noqa: E402,F401
+from texgraph import plugins  # noqa: E402
 from texgraph.channels import CHANNELS  # noqa: E402
 from texgraph.conditions import texts  # noqa: E402
 from texgraph.spec import REGISTRY  # noqa: E402
@@ -44,6 +53,15 @@ def _param_rows(params) -> list[str]:
     return rows
 
 
+def _provenance(spec) -> list[str]:
+    """Which plugin (and distribution) declares a plugin node; nothing for a built-in."""
+    owner = plugins.origin(spec.type)
+    if owner is None:
+        return []
+    dist = next((p.distribution for p in plugins.loaded() if p.name == owner), "")
+    return [f"*From the plugin `{owner}`" + (f" ({dist})" if dist else "") + ".*", ""]
+
+
 def _node_notes(spec) -> list[str]:
     """Time dependence, differential inputs and cost, as the declaration states them."""
     d = spec.describe()
@@ -66,7 +84,18 @@ def _node_notes(spec) -> list[str]:
     return [" ".join(notes), ""] if notes else []
 
 
-def node_reference() -> str:
+def _selected(spec, include: bool | Collection[str]) -> bool:
+    """Whether the reference documents ``spec``: a built-in unless plugins are named (then
+    only theirs); a plugin's node when ``include`` is True or names its plugin."""
+    owner = plugins.origin(spec.type)
+    if isinstance(include, bool):
+        return owner is None or include
+    return owner in include
+
+
+def node_reference(include_plugins: bool | Collection[str] = False) -> str:
+    """The reference in Markdown: built-in node types (``include_plugins=False``), plus every
+    plugin's (True), or only the named plugins' (entry point names)."""
     lines = ["# Node reference", "",
              "Generated from the node registry by `tools/gen_docs.py`; do not edit by hand.",
              "Sockets: `float` (N,), `color` (linear RGB), `vector` (3-D, float64). An input",
@@ -78,7 +107,7 @@ def node_reference() -> str:
              "follow the param table. *Advanced* params are folded away in the web editor.", ""]
     by_cat: dict[str, list] = {}
     for spec in REGISTRY.values():
-        if not spec.type.startswith("_"):
+        if not spec.type.startswith("_") and _selected(spec, include_plugins):
             by_cat.setdefault(spec.category, []).append(spec)
     lines.append("| category | nodes |")
     lines.append("|---|---|")
@@ -89,7 +118,7 @@ def node_reference() -> str:
     lines.append("")
     for cat in sorted(by_cat):
         for spec in sorted(by_cat[cat], key=lambda s: s.type):
-            lines += [f"## {spec.type}", "", spec.doc, ""]
+            lines += [f"## {spec.type}", "", spec.doc, ""] + _provenance(spec)
             if spec.inputs:
                 lines += ["| input | type | default | doc |", "|---|---|---|---|"]
                 lines += [f"| `{i.name}` | {i.socket} | "
@@ -123,7 +152,23 @@ def node_reference() -> str:
     return "\n".join(lines) + "\n"
 
 
-if __name__ == "__main__":
-    out = ROOT / "docs" / "nodes.md"
-    out.write_text(node_reference())
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--plugins", nargs="*", metavar="NAME",
+                    help="document the installed plugins' node types too (NAME ...: only "
+                         "those plugins' nodes); written to stdout unless --out is given")
+    ap.add_argument("--out", help="output file (default: docs/nodes.md without --plugins)")
+    args = ap.parse_args(argv)
+    include = False if args.plugins is None else (set(args.plugins) or True)
+    text = node_reference(include)
+    out = args.out or (ROOT / "docs" / "nodes.md" if include is False else None)
+    if out is None:
+        sys.stdout.write(text)
+        return 0
+    Path(out).write_text(text)
     print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

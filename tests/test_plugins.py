@@ -25,6 +25,7 @@ import io
 import json
 import logging
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -201,11 +202,12 @@ def test_the_installed_distribution_is_discovered_and_its_node_registered(loaded
 
 
 def test_the_public_declaration_api(loaded):
-    from texgraph import InputSpec, NodeSpec, OutputSpec, ParamSpec, register_node
-    from texgraph import spec
+    from texgraph import InputSpec, NodeSpec, OutputSpec, ParamSpec, register_node, spec
 
     assert (NodeSpec, InputSpec, OutputSpec, ParamSpec) == (
         spec.NodeSpec, spec.InputSpec, spec.OutputSpec, spec.ParamSpec)
+    assert {"NodeSpec", "InputSpec", "OutputSpec", "ParamSpec", "register_node"} <= \
+        set(texgraph.__all__)
     again = REGISTRY["ripples"]
     with pytest.raises(ValueError, match=r"'ripples' is already registered \(by the plugin "
                                          r"'ripples'\)"):
@@ -231,6 +233,8 @@ def test_faulty_plugins_are_reported_by_name_and_leave_nothing_behind(loaded):
     for name, p in failed.items():  # logged as warnings and in the human lines
         line = f"plugin {name!r} (module {p.module}, plug-{name} 0.1) failed: {p.error}"
         assert line in loaded and line in plugins.lines()
+        if name == "clash":  # the example docs/plugins.md shows
+            assert f"`{line}`" in (ROOT / "docs" / "plugins.md").read_text()
     assert plugins.report()["failed"] == [p.describe() for p in failed.values()]
 
 
@@ -355,6 +359,14 @@ def test_the_docs_generator_documents_plugin_nodes_on_request(loaded):
     with contextlib.redirect_stdout(out):
         assert gen_docs.main(["--plugins", "ripples"]) == 0
     assert out.getvalue() == only
+
+
+def test_docs_plugins_md_shows_the_example_plugin_verbatim():
+    text = (ROOT / "docs" / "plugins.md").read_text()
+    blocks = re.findall(r"```(\w+)\n(.*?)```", text, re.S)
+    assert ("toml", (EXAMPLE / "pyproject.toml").read_text()) in blocks
+    assert ("python", (EXAMPLE / "texgraph_ripples.py").read_text()) in blocks
+    assert "TEXGRAPH_PLUGINS=0" in text and '[project.entry-points."texgraph.nodes"]' in text
 
 
 def test_the_warm_up_covers_the_plugin_node(loaded):

@@ -367,6 +367,9 @@ def test_docs_plugins_md_shows_the_example_plugin_verbatim():
     assert ("toml", (EXAMPLE / "pyproject.toml").read_text()) in blocks
     assert ("python", (EXAMPLE / "texgraph_ripples.py").read_text()) in blocks
     assert "TEXGRAPH_PLUGINS=0" in text and '[project.entry-points."texgraph.nodes"]' in text
+    # what adding the node took: these two files, none of texgraph's
+    assert {p.name for p in EXAMPLE.iterdir() if p.name != "__pycache__"} == \
+        {"pyproject.toml", "texgraph_ripples.py"}
 
 
 def test_the_warm_up_covers_the_plugin_node(loaded):

@@ -495,6 +495,14 @@ def test_the_cli_lists_the_plugin_node_and_reports_the_faulty_ones(sites, tmp_pa
                                ripples(u, v, frequency=4.0), rtol=1e-5, atol=1e-6)
 
 
+def test_a_plugin_imported_before_texgraph_is_still_attributed(sites):
+    code = ("import texgraph_ripples\nfrom texgraph import plugins\n"
+            "print(plugins.origin('ripples'), plugins.report()['loaded'][0]['nodes'])")
+    r = subprocess.run([sys.executable, "-c", code], env=_env(sites, "good"), cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert r.stdout.split() == ["ripples", "['ripples']"], r.stderr
+
+
 def test_TEXGRAPH_PLUGINS_0_in_the_cli(sites):
     r = _cli(_env(sites, "good", "faulty", TEXGRAPH_PLUGINS="0"), "nodes", "--json")
     summary = json.loads(r.stdout)

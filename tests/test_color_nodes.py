@@ -34,7 +34,8 @@ def test_matches_colorsys(hue, saturation, value):
     rgb = np.concatenate([COLORS, EDGE])
     for i, c in enumerate(rgb[:60]):
         g = texgraph.load(_graph(hue, saturation, value, [float(x) for x in c]))
-        out, _ = texgraph.evaluate(g, points_context(np.zeros((1, 2)), np.zeros((1, 3))), ["emission"])
+        ctx = points_context(np.zeros((1, 2)), np.zeros((1, 3)))
+        out, _ = texgraph.evaluate(g, ctx, ["emission"])
         np.testing.assert_allclose(out["emission"][0], _oracle(c, hue, saturation, value),
                                    atol=2e-6, err_msg=f"colour {i}: {c}")
     hsv = rgb_to_hsv(rgb)

@@ -12,6 +12,12 @@ from texgraph.kernels import compile_cache as _compile_cache
 
 CACHE_RULE = _compile_cache.configure()
 
+# The declaration API first: plugin modules (texgraph.plugins) import it while the rest of the
+# package is still being imported.
+from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec
+from texgraph.plugins import register_node
+
+# isort: split
 from texgraph import noise
 from texgraph.api import bake, evaluate, load, render
 from texgraph.core.context import EvalContext, grid_context, points_context
@@ -22,7 +28,8 @@ from texgraph.core.stats import Stats
 
 __all__ = ["bake", "evaluate", "load", "render", "noise", "EvalContext", "grid_context",
            "points_context", "Engine", "EvaluationError", "GraphError", "Problem",
-           "Graph", "Stats"]
+           "Graph", "Stats", "NodeSpec", "InputSpec", "OutputSpec", "ParamSpec",
+           "register_node"]
 __version__ = "0.2.0"
 
 _moved.install()

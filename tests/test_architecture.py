@@ -13,6 +13,7 @@ import pytest
 
 import texgraph
 from texgraph._moved import MOVED
+from texgraph.core.graph import find_cycle  # the graph validator's own cycle finder
 
 ROOT = Path(__file__).resolve().parent.parent
 LIBRARY_TOP = ("texgraph.cli", "server")  # what sits on top of the library
@@ -61,30 +62,6 @@ def import_graph() -> dict[str, set[str]]:
     return edges
 
 
-def find_cycle(edges: dict[str, set[str]]) -> list[str] | None:
-    """One cycle as a path a -> ... -> a, or None (iterative depth-first search)."""
-    state: dict[str, int] = {}
-    for start in sorted(edges):
-        if state.get(start):
-            continue
-        stack, path = [(start, iter(sorted(edges[start])))], [start]
-        state[start] = 1
-        while stack:
-            node, it = stack[-1]
-            nxt = next(it, None)
-            if nxt is None:
-                state[node] = 2
-                stack.pop()
-                path.pop()
-            elif state.get(nxt) == 1:
-                return path[path.index(nxt):] + [nxt]
-            elif not state.get(nxt):
-                state[nxt] = 1
-                stack.append((nxt, iter(sorted(edges[nxt]))))
-                path.append(nxt)
-    return None
-
-
 def _under(mod: str, prefixes) -> bool:
     return any(mod == p or mod.startswith(p + ".") for p in prefixes)
 
@@ -92,12 +69,12 @@ def _under(mod: str, prefixes) -> bool:
 def test_the_graph_is_read_and_the_checks_can_fail():
     edges = import_graph()
     assert "texgraph.core.engine" in edges["texgraph.api"]  # the walk really sees imports
-    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
-    assert find_cycle({"a": {"b"}, "b": set()}) is None
+    assert find_cycle({"a": ["b"], "b": ["c"], "c": ["a"]}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": ["b"], "b": []}) is None
 
 
 def test_no_import_cycle():
-    cycle = find_cycle(import_graph())
+    cycle = find_cycle({m: sorted(deps) for m, deps in import_graph().items()})
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 

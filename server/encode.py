@@ -12,7 +12,7 @@ import numpy as np
 from PIL import Image, PngImagePlugin
 
 from texgraph.images.imageio import encode_png
-from texgraph.images.maps import encode_channel
+from texgraph.images.maps import encode_channel, encode_output
 
 
 def dumps(obj: Any) -> bytes:
@@ -22,15 +22,17 @@ def dumps(obj: Any) -> bytes:
                       separators=(",", ":")).encode("ascii")
 
 
-def channel_png(name: str, arr: np.ndarray) -> tuple[bytes, dict]:
+def channel_png(name: str, arr: np.ndarray, socket: str | None = None) -> tuple[bytes, dict]:
     """PNG bytes and the manifest entry (encoding, bits, offset/scale) of one channel,
-    exactly as ``texgraph bake`` writes it."""
-    pixels, bits, srgb, entry = encode_channel(name, arr)
+    exactly as ``texgraph bake`` writes it; with ``socket``, of a node output of that type
+    (texgraph.images.maps.encode_output)."""
+    pixels, bits, srgb, entry = (encode_channel(name, arr) if socket is None
+                                 else encode_output(socket, arr))
     return encode_png(pixels, bits=bits, srgb=srgb), entry
 
 
-def channel_json(name: str, arr: np.ndarray) -> dict:
-    data, entry = channel_png(name, arr)
+def channel_json(name: str, arr: np.ndarray, socket: str | None = None) -> dict:
+    data, entry = channel_png(name, arr, socket)
     return {"png": base64.b64encode(data).decode("ascii"), **entry}
 
 

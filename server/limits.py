@@ -110,14 +110,16 @@ SOCKET_BYTES = {"float": 4, "color": 12, "vector": 24}
 
 
 def estimates(graph: Graph, samples: int, channels: Iterable[str] | None,
-              render: bool = False) -> tuple[int, int]:
-    """(work units, bytes) of evaluating ``channels`` on ``samples`` points (see module
-    doc). The bytes are every needed node's outputs on its (differential) contexts: an upper
-    bound of one evaluation's peak (the engine drops results after their last consumer)."""
+              render: bool = False, root: str | None = None) -> tuple[int, int]:
+    """(work units, bytes) of evaluating ``channels`` (or, given ``root``, that node's
+    outputs) on ``samples`` points (see module doc). The bytes are every needed node's
+    outputs on its (differential) contexts: an upper bound of one evaluation's peak (the
+    engine drops results after their last consumer)."""
     wanted = list(graph.outputs) if channels is None else list(channels)
     # a render bumps with the height on the differential stack
-    roots = [(ref.node, 1 if render and ch == "height" else 0)
-             for ch, ref in channel_roots(graph, wanted).items() if isinstance(ref, Link)]
+    roots = [(root, 0)] if root is not None else [
+        (ref.node, 1 if render and ch == "height" else 0)
+        for ch, ref in channel_roots(graph, wanted).items() if isinstance(ref, Link)]
     weight = total = 0.0
     for nid, levels in _levels(graph, roots).items():
         node = graph.nodes[nid]
@@ -128,7 +130,7 @@ def estimates(graph: Graph, samples: int, channels: Iterable[str] | None,
 
 
 def check_graph(graph: Graph, s: Settings, samples: int, channels: Iterable[str] | None,
-                render: bool = False) -> int:
+                render: bool = False, root: str | None = None) -> int:
     """Param limits (declared ones, e.g. max_octaves), depth, work and memory limits;
     returns the work estimate. (The node count was checked on the raw graph:
     check_raw_graph.)"""
@@ -144,7 +146,7 @@ def check_graph(graph: Graph, s: Settings, samples: int, channels: Iterable[str]
         if depth[deepest] > s.max_depth:
             raise _limit("inputs", f"a chain of {depth[deepest]} linked nodes ends here; the "
                                    f"limit max_depth is {s.max_depth}", node=deepest)
-    work, memory = estimates(graph, samples, channels, render)
+    work, memory = estimates(graph, samples, channels, render, root)
     if work > s.max_work:
         raise _limit("work", f"estimated work {work} (samples x node weights) exceeds the "
                              f"limit max_work = {s.max_work}; use a smaller size or graph")

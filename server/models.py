@@ -42,6 +42,10 @@ class BakeRequest(_Request):
     time: Time = 0.0
     channels: Annotated[list[ChannelName], Field(max_length=len(CHANNELS))] | None = Field(
         None, description="channels to bake; null: those the graph sets")
+    node: Annotated[str, Field(max_length=200, pattern=r"^[^\W\d][\w\-]{0,63}(\.\w+)?$")] \
+        | None = Field(None, description="bake this node output ('id' = its first output, "
+                       "or 'id.output') instead of channels, e.g. for an editor's node "
+                       "thumbnails; answered under the key 'id.output'; not with channels")
     format: Literal["json", "png", "npy"] = Field(
         "json", description="json: every channel as base64 PNG; png / npy: exactly one "
                             "channel as an image/png or a float32 .npy body")

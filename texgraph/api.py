@@ -10,7 +10,8 @@ import numpy as np
 from texgraph.core.channels import CHANNELS
 from texgraph.core.context import EvalContext, grid_context, supersampled_grid_context
 from texgraph.core.engine import Engine, default_engine
-from texgraph.core.graph import Graph
+from texgraph.core.errors import GraphError, Problem
+from texgraph.core.graph import Graph, Link, parse_link
 from texgraph.core.graph import load as _load_graph
 from texgraph.core.stats import Stats
 
@@ -29,11 +30,25 @@ def evaluate(graph: Graph | str | dict, ctx: EvalContext, channels: Iterable[str
     return (engine or default_engine()).evaluate(load(graph), ctx, channels)
 
 
+def node_output(graph: Graph, ref: str) -> tuple[Link, str]:
+    """``"id"`` (the node's first output) or ``"id.output"`` -> (Link, socket); GraphError
+    naming the field ``node`` when the graph has no such node or output."""
+    link, error = parse_link(ref, graph.raw.get("nodes", {})) if isinstance(ref, str) \
+        else (None, f"expected 'id' or 'id.output', got {ref!r}")
+    if error:
+        raise GraphError(Problem(None, "node", error))
+    return link, graph.socket_of(link)
+
+
 def bake(graph: Graph | str | dict, width: int, height: int, time: float = 0.0,
-         channels: Iterable[str] | None = None, *, supersample: int = 1,
-         engine: Engine | None = None, return_stats: bool = False):
+         channels: Iterable[str] | None = None, *, node: str | None = None,
+         supersample: int = 1, engine: Engine | None = None, return_stats: bool = False):
     """Bake channels over a W x H grid: float32 (H, W, 3) for colour/vector channels,
     (H, W) for scalar ones, linear values. ``channels=None``: the channels the graph sets.
+
+    ``node="id"`` or ``"id.output"`` bakes that node output instead of channels (an editor's
+    per-node thumbnail): ``{"id.output": array}``, colour and vector outputs (H, W, 3), float
+    ones (H, W), unclamped; it shares the engine cache with channel bakes.
 
     ``supersample=n`` evaluates n x n stratified-jittered samples per pixel and averages
     them (in linear space): the expensive, accurate option; the default relies on the
@@ -44,12 +59,20 @@ def bake(graph: Graph | str | dict, width: int, height: int, time: float = 0.0,
         ctx = grid_context(width, height, float(time))
     else:
         ctx = supersampled_grid_context(width, height, n, float(time))
-    out, stats = evaluate(graph, ctx, channels, engine=engine)
+    if node is None:
+        out, stats = evaluate(graph, ctx, channels, engine=engine)
+        sockets = {ch: CHANNELS[ch].socket for ch in out}
+    else:
+        graph = load(graph)
+        link, socket = node_output(graph, node)
+        values, stats = (engine or default_engine()).evaluate_node(graph, link.node, ctx)
+        name = f"{link.node}.{link.output}"
+        out, sockets = {name: values[link.output].astype(np.float32)}, {name: socket}
     if n > 1:
         out = {ch: a.reshape(width * height, n * n, *a.shape[1:]).mean(axis=1,
                                                                          dtype=np.float64)
                .astype(np.float32) for ch, a in out.items()}
-    images = {ch: a.reshape((height, width, 3) if CHANNELS[ch].socket != "float"
+    images = {ch: a.reshape((height, width, 3) if sockets[ch] != "float"
                             else (height, width)).copy() for ch, a in out.items()}
     stats.pixels, stats.supersample = width * height, n
     return (images, stats) if return_stats else images

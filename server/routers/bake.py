@@ -28,27 +28,40 @@ router = APIRouter(prefix="/api", tags=["evaluate"])
 def bake(request: Request, body: bytes = Depends(read_body)) -> Response:
     """Channels are encoded as ``texgraph bake`` writes them: colour channels 8-bit sRGB,
     normal 8-bit (N+1)/2, height and shininess 16-bit linear with offset/scale, opacity and
-    reflectivity 8-bit linear. ``npy`` gives the linear float32 values."""
+    reflectivity 8-bit linear. ``node`` bakes one node output instead: colour 8-bit sRGB,
+    float and vector 16-bit linear with offset/scale. ``npy`` gives the linear float32
+    values."""
     svc = service(request)
     req = parse_body(body, BakeRequest)
     graph = prepare_graph(svc, req.graph, req.width, req.height)
+    if req.node is not None and req.channels is not None:
+        raise ApiError(422, "invalid request", Problem(None, "node", (
+            "give either node (one node output) or channels, not both")))
+    node = api.node_output(graph, req.node) if req.node is not None else None
     channels = list(dict.fromkeys(req.channels)) if req.channels is not None else None
     names = channels if channels is not None else list(graph.outputs)
+    if node is not None:
+        names = [f"{node[0].node}.{node[0].output}"]
     if req.format != "json" and len(names) != 1:
         raise ApiError(422, "invalid request", Problem(None, "channels", (
             f"format {req.format!r} returns one channel; {len(names)} requested "
             f"({', '.join(names) or 'none'})")))
-    work = check_graph(graph, svc.settings, req.width * req.height, names)
+    work = check_graph(graph, svc.settings, req.width * req.height, None if node else names,
+                       root=node[0].node if node else None)
+    socket = node[1] if node else None
 
     def compute():
+        if node is not None:
+            return api.bake(graph, req.width, req.height, req.time, node=names[0],
+                            engine=svc.engine, return_stats=True)
         return api.bake(graph, req.width, req.height, req.time, names, engine=svc.engine,
                         return_stats=True)
 
     def encode(images):
         if req.format == "json":
-            return {ch: channel_json(ch, arr) for ch, arr in images.items()}
+            return {ch: channel_json(ch, arr, socket) for ch, arr in images.items()}
         if req.format == "png":
-            return channel_png(names[0], images[names[0]])
+            return channel_png(names[0], images[names[0]], socket)
         return npy_bytes(images[names[0]])
 
     payload, info = run_job(svc, compute, encode, "eval_seconds", work)

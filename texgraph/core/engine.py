@@ -192,11 +192,14 @@ class Engine:
 
     def evaluate_node(self, graph: Graph, node_id: str, ctx: EvalContext
                       ) -> tuple[dict[str, np.ndarray], Stats]:
-        """All outputs of one node (and what it needs) on ``ctx``."""
+        """All outputs of one node (and what it needs) on ``ctx``, not clamped to any
+        channel's range (non-finite values are replaced, as for every node)."""
+        t0 = _time.perf_counter()
         stats = Stats()
         with using_image_root(graph.base_dir), diagnostics.collect() as warnings:
             results = self._run(graph, ctx, [node_id], stats)
         stats.warnings = graph_warnings(graph, warnings)
+        stats.seconds = _time.perf_counter() - t0
         return results[node_id], stats
 
     @staticmethod

@@ -33,7 +33,7 @@ from texgraph.core.spec import REGISTRY, NodeSpec
 from texgraph.core.values import check_literal, check_param, describe, suggest
 
 FORMAT_VERSION = 1
-TOP_LEVEL_KEYS = ("texgraph", "name", "description", "nodes", "outputs")
+TOP_LEVEL_KEYS = ("texgraph", "name", "description", "nodes", "outputs", "ui")
 ID_PATTERN = re.compile(r"^[^\W\d][\w\-]{0,63}$")
 MAX_NODES = 100_000
 
@@ -304,6 +304,30 @@ def node_warnings(node: Node) -> list[Problem]:
     return [w for w in out if w is not None]
 
 
+def _ui_problems(ui: Any) -> list[Problem]:
+    """``ui`` is editor-only data (node positions ``ui.nodes.<id>.x/y`` in canvas units, and
+    whatever else an editor keeps): an object, kept verbatim in ``Graph.raw``, never read by
+    the engine and never part of a node's digest, so moving a node re-evaluates nothing."""
+    if not isinstance(ui, dict):
+        return [Problem(None, "ui", f"expected an object (editor data), got {describe(ui)}")]
+    nodes = ui.get("nodes", {})
+    if not isinstance(nodes, dict):
+        return [Problem(None, "ui.nodes", f"expected an object keyed by node id, got "
+                                          f"{describe(nodes)}")]
+    out = []
+    for nid, pos in nodes.items():
+        if not isinstance(pos, dict):
+            out.append(Problem(None, f"ui.nodes.{nid}", "expected an object such as "
+                               f"{{\"x\": 0, \"y\": 0}}, got {describe(pos)}"))
+            continue
+        for axis in ("x", "y"):
+            v = pos.get(axis, 0)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                out.append(Problem(None, f"ui.nodes.{nid}.{axis}",
+                                   f"expected a number, got {describe(v)}"))
+    return out
+
+
 def validate(data: Any, *, base_dir: Path | None = None, max_nodes: int = MAX_NODES) -> Graph:
     """Check texgraph/1 plain data; raise GraphError listing every problem found. The
     Graph's ``warnings`` list what loads but has no effect."""
@@ -321,6 +345,7 @@ def validate(data: Any, *, base_dir: Path | None = None, max_nodes: int = MAX_NO
         if key not in TOP_LEVEL_KEYS:
             problems.append(Problem(None, key, "unknown top-level field"
                                     + suggest(key, TOP_LEVEL_KEYS)))
+    problems += _ui_problems(data.get("ui", {}))
     name = data.get("name", "untitled")
     for key, val in (("name", name), ("description", data.get("description", ""))):
         if not isinstance(val, str):

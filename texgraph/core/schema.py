@@ -111,7 +111,10 @@ def graph_model() -> type[BaseModel]:
         texgraph=(Literal[1], Field(..., description="format version")),
         name=(str, "untitled"), description=(str, ""),
         nodes=(dict[Annotated[str, Field(pattern=ID_PATTERN.pattern)], union], {}),
-        outputs=(outputs, Field(default_factory=outputs)))
+        outputs=(outputs, Field(default_factory=outputs)),
+        ui=(dict[str, Any], Field(default_factory=dict, description=(
+            "editor-only data, ignored by evaluation and the cache: node positions "
+            "ui.nodes.<id>.x / .y (numbers, canvas units) and whatever else an editor keeps"))))
 
 
 @lru_cache(maxsize=1)

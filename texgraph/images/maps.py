@@ -1,5 +1,6 @@
-"""Baked channel maps as image files: how each material channel is encoded in a PNG (used by
-``texgraph bake`` and the service's bake answers, so both write the same files)."""
+"""Baked maps as image files: how each material channel (``encode_channel``) and each node
+output (``encode_output``) is encoded in a PNG -- used by ``texgraph bake`` and the service's
+bake answers, so both write the same files."""
 
 from __future__ import annotations
 
@@ -29,3 +30,15 @@ def encode_channel(name: str, arr: np.ndarray) -> tuple[np.ndarray, int, bool, d
     if name in LINEAR_CHANNELS:
         return arr, 8, False, {"encoding": "linear", "bits": 8}
     return arr, 8, True, {"encoding": "srgb", "bits": 8}
+
+
+def encode_output(socket: str, arr: np.ndarray) -> tuple[np.ndarray, int, bool, dict]:
+    """As ``encode_channel``, for a node output of ``socket`` (a per-node bake): colour 8-bit
+    sRGB (values above 1 clipped: use npy for HDR), float and vector 16-bit linear over their
+    range (value = offset + pixel * scale, one range for the three vector components)."""
+    if socket == "color":
+        return arr, 8, True, {"encoding": "srgb", "bits": 8}
+    lo, hi = float(arr.min()), float(arr.max())
+    span = hi - lo if hi > lo else 1.0
+    return ((arr - lo) / span, 16, False,
+            {"encoding": "linear", "bits": 16, "offset": lo, "scale": span})

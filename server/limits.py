@@ -62,18 +62,14 @@ def depths(graph: Graph) -> dict[str, int]:
     return depth
 
 
-def param_limits() -> dict[tuple[str, str], str]:
-    """{(node type, param): the service limit it declares} over the registry."""
-    return {(spec.type, p.name): p.limit for spec in REGISTRY.values() for p in spec.params
-            if p.limit}
-
-
 def check_declared_limits(s: Settings) -> None:
     """Refuse (ValueError naming node type, param and limit) a param declaring a limit that
     is no numeric service setting: checked when the service starts, not per request. A
     plugin's node declaring one withdraws that plugin instead (texgraph.plugins.withdraw:
     reported by name, the service starts without its node types)."""
-    for (ntype, name), limit in param_limits().items():
+    declared = [(spec.type, p.name, p.limit) for spec in REGISTRY.values()
+                for p in spec.params if p.limit]
+    for ntype, name, limit in declared:  # a list: withdrawing a plugin edits the registry
         value = getattr(s, limit, None)
         if ntype in REGISTRY and (limit not in type(s).model_fields
                                   or not isinstance(value, (int, float))

@@ -51,7 +51,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # hold (running + queued) plus a few, so waiting requests never starve it.
         anyio.to_thread.current_default_thread_limiter().total_tokens = settings.threadpool
         if settings.warmup:
-            svc.warmup.start(svc.warmup_graphs())
+            svc.warmup.start(svc.examples)  # by name: the page opens the first
         else:
             svc.warmup.done.set()
         yield

@@ -47,10 +47,6 @@ class Service:
         title = data.get("name")
         return title if isinstance(title, str) and title.strip() else name.replace("_", " ")
 
-    def warmup_graphs(self) -> list[dict]:
-        """The examples, the one the editor opens first (alphabetical) leading."""
-        return list(self.examples.values())
-
     # -- requests ----------------------------------------------------------------------
     def load_graph(self, data: Any):
         """A validated texgraph Graph from request data (GraphError -> 422 via handlers).

@@ -99,8 +99,9 @@ class Warmup:
         self.seconds: float | None = None
         self.error: str | None = None
 
-    def start(self, graphs: list[dict]) -> threading.Thread | None:
-        """Warm up on ``graphs`` (the examples, first the one the editor opens first)."""
+    def start(self, graphs: dict[str, dict]) -> threading.Thread | None:
+        """Warm up on ``graphs`` (name -> data: the examples, first the one the editor opens
+        first), each baked and rendered as ``texgraph warmup`` does (texgraph.warmup)."""
         if not graphs:
             self.done.set()
             return None
@@ -109,21 +110,19 @@ class Warmup:
         t.start()
         return t
 
-    def _run(self, graphs: list[dict]) -> None:
-        from texgraph import api
+    def _run(self, graphs: dict[str, dict]) -> None:
         from texgraph.core.engine import Engine
+        from texgraph.warmup import graph_jobs, run_job
 
         t0 = time.perf_counter()
         engine = Engine(cache_bytes=8 << 20)  # private: keeps the shared cache clean
         try:
-            for data in graphs:
+            for job in graph_jobs(graphs):
                 try:
-                    graph = api.load(data)
-                    api.bake(graph, 16, 16, engine=engine)
-                    api.render(graph, None, 16, 16, output="srgb8", engine=engine)
+                    run_job(job, engine)
                 except Exception as e:  # noqa: BLE001  (a failed warm-up only costs speed)
                     self.error = f"{type(e).__name__}: {e}"
-                    log.warning("warm-up of %r failed: %s", data.get("name"), self.error)
+                    log.warning("warm-up %s failed: %s", job.label, self.error)
             self.seconds = time.perf_counter() - t0
             log.info("warm-up of %d graphs finished in %.1f s", len(graphs), self.seconds)
         finally:

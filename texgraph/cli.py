@@ -54,7 +54,8 @@ class Output:
 
 
 def _load_graph(args, out: Output):
-    """The graph named by the GRAPH argument or ``--example NAME``; its warnings reported."""
+    """The graph named by the GRAPH argument or ``--example NAME`` (its warnings reach the
+    output through the stats of a bake or render, or ``validate``)."""
     from texgraph import api
     from texgraph.resources import example_path
 
@@ -62,8 +63,6 @@ def _load_graph(args, out: Output):
     graph = api.load(source)
     out.summary["graph"] = {"name": graph.name, "source": str(source),
                             "nodes": len(graph.nodes), "channels": list(graph.outputs)}
-    for w in getattr(graph, "warnings", ()):
-        out.warn(str(w))
     return graph
 
 
@@ -151,6 +150,8 @@ def cmd_render(args, out: Output) -> int:
 
 def cmd_validate(args, out: Output) -> int:
     graph = _load_graph(args, out)
+    for w in graph.warnings:
+        out.warn(str(w))
     source = out.summary["graph"]["source"]
     out.say(f"{source}: ok ({len(graph.nodes)} nodes, channels: "
             f"{', '.join(graph.outputs) or 'none'})")

@@ -7,9 +7,10 @@ takes about a second. ``warm_up()`` makes those first calls on purpose, on tiny 
 problems derived from the declarations, not from a list of names:
 
 * every registered node type (built-in or plugin), once with its defaults, once per other
-  choice of each enum param, once with each bool param flipped, and once animated when a
-  single float param makes the node time-dependent (e.g. ``speed``); a required ``file``
-  param (no default: an image ``source``) gets a small embedded PNG, 16-bit PNG and JPEG;
+  choice of each enum param, once with each bool param flipped, and once animated through
+  a param declared ``animates`` (e.g. ``speed``) where that makes it time-dependent; a
+  required ``file`` param (no default: an image ``source``) gets a small embedded PNG,
+  16-bit PNG and JPEG;
 * every bundled example, baked and rendered;
 * every geometry, light type, environment kind, shading model and tone map of the preview
   renderer, in linear and sRGB output, plain and supersampled, with bump and normal maps.
@@ -21,6 +22,7 @@ writes cache files atomically, so concurrent writers are safe).
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Iterator
@@ -91,12 +93,12 @@ def _param_variants(spec) -> Iterator[tuple[str, dict]]:
 
 
 def _animating(spec, params: dict) -> dict | None:
-    """A single float param set to a value that makes the node time-dependent, if any."""
+    """A param declared ``animates`` set to 0.5, when that makes the node time-dependent
+    with these params (its active_if holds), else None."""
     full = {p.name: p.default for p in spec.params} | params
     for p in spec.params:
-        if p.kind == "float" and (p.min is None or p.min <= 0.5 <= (p.max or 1.0)):
-            if spec.time_dependent(full | {p.name: 0.5}):
-                return {p.name: 0.5}
+        if p.animates and spec.time_dependent(full | {p.name: 0.5}):
+            return {p.name: 0.5}
     return None
 
 
@@ -167,15 +169,17 @@ def _cross_uri() -> str:
     return encode_data_uri(np.full((6, 8, 3), 0.5, np.float32))
 
 
+def graph_jobs(graphs: dict[str, dict]) -> list[Job]:
+    """Each graph (name -> data) baked and rendered (the default scene, sRGB)."""
+    return [Job(f"example {name} {what}", data, what == "render")
+            for name, data in graphs.items() for what in ("bake", "render")]
+
+
 def example_jobs() -> list[Job]:
     """The bundled examples, each baked and rendered."""
     from texgraph.resources import example_graphs
 
-    jobs = []
-    for name, data in example_graphs().items():
-        jobs.append(Job(f"example {name} bake", data))
-        jobs.append(Job(f"example {name} render", data, True))
-    return jobs
+    return graph_jobs(example_graphs())
 
 
 def all_jobs() -> list[Job]:
@@ -194,9 +198,10 @@ def run_job(job: Job, engine) -> None:
         api.bake(graph, SIZE, SIZE, job.time, engine=engine)
 
 
+@functools.lru_cache(maxsize=1)
 def cached_kernels() -> dict[str, Any]:
     """``module.function`` -> dispatcher for every ``cache=True`` numba kernel of texgraph
-    (importing every kernel-holding module first)."""
+    (importing every kernel-holding module first; found once per process)."""
     import importlib
     import pkgutil
 
@@ -246,11 +251,11 @@ def _run_share(jobs: list[Job]) -> dict[str, Any]:
     return {"compiled": compiled, "loaded": loaded, "reached": reached, "failures": failures}
 
 
-def warm_up(jobs: int = 1, job_list: list[Job] | None = None) -> Report:
-    """Run every warm-up job (``all_jobs()``), in ``jobs`` processes when > 1."""
+def warm_up(processes: int = 1, job_list: list[Job] | None = None) -> Report:
+    """Run every warm-up job (``all_jobs()``), split over ``processes`` when > 1."""
     t0 = time.perf_counter()
     work = all_jobs() if job_list is None else job_list
-    jobs = max(1, min(int(jobs), len(work) or 1))
+    jobs = max(1, min(int(processes), len(work) or 1))
     if jobs == 1:
         shares = [_run_share(work)]
     else:

@@ -51,11 +51,8 @@ def bake(request: Request, body: bytes = Depends(read_body)) -> Response:
     socket = node[1] if node else None
 
     def compute():
-        if node is not None:
-            return api.bake(graph, req.width, req.height, req.time, node=names[0],
-                            engine=svc.engine, return_stats=True)
-        return api.bake(graph, req.width, req.height, req.time, names, engine=svc.engine,
-                        return_stats=True)
+        return api.bake(graph, req.width, req.height, req.time, None if node else names,
+                        node=names[0] if node else None, engine=svc.engine, return_stats=True)
 
     def encode(images):
         if req.format == "json":

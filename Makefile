@@ -1,14 +1,17 @@
 # texgraph: `make run` starts the service on an example; `make test` runs every test.
 # Both create .venv when missing, install the project (with its dev extras) into it, and run
 # `texgraph warmup`, which compiles every numba kernel into the on-disk cache (about a minute
-# on 2 cores the first time; a few seconds to check a warm cache afterwards).
+# on 2 cores the first time; a few seconds to check a warm cache afterwards). Both also install
+# the web editor's canvas library with npm (`npm ci` in web/, from web/package-lock.json) into
+# the git-ignored web/node_modules; that needs Debian's npm, installed when missing.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+WEB_STAMP := web/node_modules/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: run test warm bench figures docs lint chromium clean
+.PHONY: run test warm bench figures docs lint chromium web-deps clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -23,14 +26,28 @@ chromium:
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) \
 	  >/dev/null || { echo "could not install chromium"; exit 1; }; }
 
+# The web editor's node-canvas library, @comfyorg/litegraph, pinned in web/package.json and
+# web/package-lock.json, into web/node_modules (never committed; the service serves it at
+# /node_modules/...). `npm ci` starts from an empty node_modules, so the stamp is made after.
+web-deps: $(WEB_STAMP)
+
+$(WEB_STAMP): web/package.json web/package-lock.json
+	@command -v npm >/dev/null 2>&1 || { \
+	  echo "installing Debian's npm for the web editor's canvas library"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq npm nodejs) \
+	  >/dev/null 2>&1 || { echo "npm is missing: install Debian's npm" \
+	  "(apt-get install npm), then run make again"; exit 1; }; }
+	cd web && npm ci --ignore-scripts --no-audit --no-fund
+	@touch $(WEB_STAMP)
+
 # Compile (first time) or load-check every kernel, so no request or test pays for compiling.
 warm: $(STAMP)
 	$(VENV)/bin/texgraph warmup
 
-run: warm
+run: warm web-deps
 	$(VENV)/bin/texgraph serve --host 127.0.0.1 --port 8000
 
-test: $(STAMP) lint chromium warm
+test: $(STAMP) lint chromium web-deps warm
 	$(PY) -m pytest -n 2 --dist loadgroup $(PYTEST_ARGS)
 
 # accuracy.py also runs (and prints) bench/noise.py, bench/sampling.py and bench/startup.py.
@@ -51,4 +68,4 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache web/node_modules

@@ -143,6 +143,15 @@ class Plugins(BaseModel):
                                                    "honour; their node types are absent")
 
 
+class Editor(BaseModel):
+    canvas_library: str = Field(description="the node-canvas library the web editor loads "
+                                            "from /node_modules/: name and installed version "
+                                            "(the name alone when it is not installed)")
+    installed: bool = Field(description="the web folder's node_modules holds it (`make run` "
+                                        "or `npm ci` in web/ installs it)")
+    message: str | None = Field(None, description="when not installed: how to install it")
+
+
 class Health(BaseModel):
     status: Literal["ok"]
     version: str
@@ -152,3 +161,4 @@ class Health(BaseModel):
     cache: dict[str, int]
     limits: dict[str, int | float]
     plugins: Plugins = Field(description="node-type plugins (docs/plugins.md)")
+    editor: Editor = Field(description="the web editor's canvas library (docs/editor-deps.md)")

@@ -61,6 +61,9 @@ ALLOWED = {
     ("server/routers/examples.py", "marble"): "an example graph's name in the OpenAPI docs",
     ("web/controls.js", "input"): "the HTML element and input events",
     ("web/app.js", "input"): "the HTML element and input events",
+    ("web/canvas.js", "input"): "litegraph's side a dragged link connects to",
+    ("web/editor.js", "input"): "the HTML element (typing in a field)",
+    ("web/search.js", "input"): "the HTML element and input events",
     ("web/controls.js", "gradient"): "the CSS class of a colour-ramp bar",
     ("web/scene.js", "direction"): "the scene light's direction field",
 }

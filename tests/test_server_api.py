@@ -343,6 +343,21 @@ def test_web_index_served(client):
     assert client.get("/app.js").status_code == 200
 
 
+def test_web_serves_the_canvas_library_and_health_reports_it(client, tmp_path):
+    # `make test` installs it into web/node_modules (npm ci, from web/package-lock.json).
+    pinned = json.loads((data_dir("web") / "package.json").read_text())["dependencies"]
+    editor = client.get("/api/health").json()["editor"]
+    assert editor["installed"] is True, editor
+    assert editor["canvas_library"] == f"@comfyorg/litegraph {pinned['@comfyorg/litegraph']}"
+    r = client.get("/node_modules/@comfyorg/litegraph/dist/litegraph.es.js")
+    assert r.status_code == 200 and "javascript" in r.headers["content-type"]
+    (tmp_path / "index.html").write_text("<html></html>")
+    with TestClient(create_app(settings(tmp_path, web_dir=tmp_path))) as c:
+        editor = c.get("/api/health").json()["editor"]
+    assert editor["installed"] is False and "make run" in editor["message"]
+    assert editor["canvas_library"] == "@comfyorg/litegraph"
+
+
 # --------------------------------------------------------------------------- bad JSON
 
 @pytest.mark.parametrize("body, needle", [

@@ -10,19 +10,11 @@ from __future__ import annotations
 import base64
 import io
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from browser_support import ARTIFACTS, browser_page, service
 from PIL import Image
-
-from server.process import ServerProcess
-
-ROOT = Path(__file__).resolve().parent.parent
-ARTIFACTS = ROOT / "tests" / "artifacts"
-CHROMIUM = Path("/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 DEMO = {"texgraph": 1, "name": "Demo marble", "description": "veined marble",
         "nodes": {
@@ -56,41 +48,15 @@ def srgb_hex(lin: float) -> str:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    examples = tmp_path_factory.mktemp("examples")
-    (examples / "demo.json").write_text(json.dumps(DEMO))
-    (examples / "plain.json").write_text(json.dumps(PLAIN))
-    (examples / "stack.json").write_text(json.dumps(STACK))
-    (examples / "clock.json").write_text(json.dumps(CLOCK))
-    log = tmp_path_factory.mktemp("log") / "serve.log"
-    proc = ServerProcess(cli=True, log=log, env={"TEXGRAPH_EXAMPLES_DIR": str(examples),
-                                                 "TEXGRAPH_THREADS": "2"})
-    try:
-        # The readiness signal: /api/health reports "warm" once the service's warm-up has
-        # compiled (cold numba cache) or loaded the kernels its examples use. The ceiling is
-        # far above a cold compile with both cores busy (~2 min); the page's own time-outs
-        # below then only cover warm work.
-        proc.wait_ready(warm=True, timeout=900)
-        assert f"{proc.url}/" in log.read_text()  # `texgraph serve` prints the URL
-        yield proc.url
-    finally:
-        proc.stop(timeout=10)
+    with service(tmp_path_factory.mktemp("web"), {"demo": DEMO, "plain": PLAIN, "stack": STACK,
+                                                  "clock": CLOCK}) as url:
+        yield url
 
 
 @pytest.fixture(scope="module")
 def page(server):
-    assert CHROMIUM.exists(), "Chromium is missing: apt-get install chromium (make test does)"
-    from playwright.sync_api import sync_playwright
-
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        pg = browser.new_page(viewport={"width": 1440, "height": 920})
-        errors: list[str] = []
-        pg.on("pageerror", lambda e: errors.append(str(e)))
-        pg.goto(server + "/")
-        pg.errors = errors  # type: ignore[attr-defined]
+    with browser_page(server + "/") as pg:
         yield pg
-        browser.close()
 
 
 def preview_pixels(page) -> np.ndarray:

@@ -1,6 +1,7 @@
 """A real package: build the wheel, install it (not editable) into a new virtualenv, and use
 it from a folder that is not a checkout: ``texgraph --version``, ``texgraph render --example``,
-and ``texgraph serve`` answering ``/``, ``/docs``, ``/api/examples`` and a render.
+and ``texgraph serve`` answering ``/``, the canvas library under ``/node_modules/``,
+``/docs``, ``/api/examples`` and a render.
 
 The new virtualenv reaches the already-installed dependencies (numpy, numba, fastapi, ...)
 through a ``.pth`` line naming this environment's site-packages, so nothing is downloaded;
@@ -28,6 +29,13 @@ from server.process import free_port
 
 ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.xdist_group("wheel")
+# The page's own files ship (pyproject's package-data for texgraph.web), and of its canvas
+# library, installed into web/node_modules by `make test` (npm ci), only the runtime files.
+PAGE_SUFFIXES = {".html", ".js", ".css", ".svg", ".png", ".ico"}
+LIBRARY = "node_modules/@comfyorg/litegraph"
+LIBRARY_FILES = [f"{LIBRARY}/{name}" for name in ("dist/litegraph.es.js",
+                                                   "dist/css/litegraph.css", "package.json",
+                                                   "LICENSE")]
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +45,8 @@ def installed(tmp_path_factory):
     # Built from a copy of the sources: setuptools builds in the source folder, and a build/
     # left there by an earlier build would leak removed modules into the wheel.
     junk = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
+    missing = [name for name in LIBRARY_FILES if not (ROOT / "web" / name).is_file()]
+    assert not missing, f"web/{LIBRARY} is not installed: run `make test` (npm ci in web/)"
     for name in ("texgraph", "server", "web", "examples"):
         shutil.copytree(ROOT / name, src / name, ignore=junk)
     for name in ("pyproject.toml", "README.md"):
@@ -71,9 +81,13 @@ def test_wheel_holds_every_module_the_examples_and_the_page(installed):
     for pkg in ("texgraph", "server"):
         for path in (ROOT / pkg).rglob("*.py"):
             assert path.relative_to(ROOT).as_posix() in names, path
-    for folder, inside in (("examples", "texgraph/examples"), ("web", "texgraph/web")):
-        for path in (ROOT / folder).iterdir():
-            assert f"{inside}/{path.name}" in names, path
+    for path in (ROOT / "examples").iterdir():
+        assert f"texgraph/examples/{path.name}" in names, path
+    for path in (ROOT / "web").iterdir():
+        if path.is_file() and path.suffix in PAGE_SUFFIXES:
+            assert f"texgraph/web/{path.name}" in names, path
+    shipped = {n for n in names if n.startswith("texgraph/web/node_modules/")}
+    assert shipped == {f"texgraph/web/{name}" for name in LIBRARY_FILES}
 
 
 def test_installed_cli_runs_without_a_checkout(installed):
@@ -117,6 +131,12 @@ def test_installed_service_serves_page_docs_examples_and_renders(installed):
         page = httpx.get(url + "/")
         assert page.status_code == 200 and "<html" in page.text.lower()
         assert httpx.get(url + "/app.js").status_code == 200
+        lib = httpx.get(url + f"/{LIBRARY}/dist/litegraph.es.js")
+        assert lib.status_code == 200 and "javascript" in lib.headers["content-type"]
+        assert lib.content == (ROOT / "web" / LIBRARY / "dist" / "litegraph.es.js").read_bytes()
+        editor = httpx.get(url + "/api/health").json()["editor"]
+        assert editor["installed"] is True and editor["canvas_library"].startswith(
+            "@comfyorg/litegraph ")
         assert httpx.get(url + "/docs").status_code == 200
         listed = httpx.get(url + "/api/examples").json()["examples"]
         assert {e["name"] for e in listed} == {p.stem for p in (ROOT / "examples").glob("*.json")}

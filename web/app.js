@@ -1,30 +1,58 @@
-// texgraph web preview: pick an example, edit params, see the render update.
-// Every change re-renders (debounced; the latest request wins and older ones are aborted).
+// texgraph editor page: the node canvas (editor.js), the param inspector (controls.js), the
+// preview and channel thumbnails (preview.js), the JSON panel, examples, upload / download.
+// Every edit re-renders: one request in flight, the newest graph next (preview.js Pump).
 
-import { ApiError, Latest, debounce, getJSON, postJSON } from "./api.js";
+import { getJSON, postJSON, debounce } from "./api.js";
 import { buildNodes, failingConditions, showProblems } from "./controls.js";
+import { OUTPUTS_ID, emptyGraph } from "./graphdoc.js";
+import {
+  Pump, bakeNodeURL, channelFigures, engineText, problemsOf, statsHTML,
+} from "./preview.js";
 import { sceneJSON, sceneState } from "./scene.js";
 
 const $ = (sel) => document.querySelector(sel);
 const THUMB = 96;
 const TIME_MAX = 10;
+const LIBRARY = "@comfyorg/litegraph";
 
 const state = {
   registry: new Map(),
-  graph: null,
+  channels: [],
+  editor: null,
+  graph: emptyGraph(),
   name: "graph",
   time: 0,
   playing: false,
+  selected: [],
   problems: { render: [], bake: [] },
   warnings: { render: [], bake: [] }, // the graph's: set values that have no effect
+  previewed: null, // engineText of the graph the last preview answer was for
 };
-const renderReq = new Latest();
-const bakeReq = new Latest();
 
 // ------------------------------------------------------------------ startup
 async function init() {
   const [nodes, examples] = await Promise.all([getJSON("/api/nodes"), getJSON("/api/examples")]);
   for (const spec of nodes.nodes) state.registry.set(spec.type, spec);
+  state.channels = nodes.channels;
+  let lib;
+  try {
+    lib = await import(LIBRARY);
+  } catch (err) {
+    const box = $("#canvas-missing");
+    box.hidden = false;
+    box.textContent = `The node canvas needs ${LIBRARY}, which is not installed here ` +
+      `(${err.message}). Run \`make run\` (or \`npm ci\` in web/) and reload; the inspector, ` +
+      "JSON panel and preview below still work.";
+  }
+  if (lib) {
+    const { Editor } = await import("./editor.js");
+    state.editor = new Editor({
+      lib, host: $("#canvas-host"), registry: state.registry, channels: state.channels,
+      bakeNode: (graph, id, size, time) => bakeNodeURL(graph, id, size, time),
+      onChange: changed, onSelect: selected, notify: toast,
+    });
+  }
+  window.texgraphEditor = contract();
 
   const picker = $("#example");
   picker.replaceChildren(...examples.examples.map((ex) => {
@@ -43,13 +71,17 @@ async function init() {
     }
   });
   wireControls();
-  const wanted = new URLSearchParams(location.hash.slice(1)).get("example");
-  const first = examples.examples.find((e) => e.name === wanted) || examples.examples[0];
+  const hash = new URLSearchParams(location.hash.slice(1));
+  if (hash.has("empty")) {
+    setGraph(emptyGraph(), "untitled");
+    return;
+  }
+  const first = examples.examples.find((e) => e.name === hash.get("example")) || examples.examples[0];
   if (first) {
     picker.value = first.name;
     await loadExample(first.name);
   } else {
-    setGraph({ texgraph: 1, name: "empty", nodes: {}, outputs: {} }, "empty");
+    setGraph(emptyGraph(), "untitled");
   }
 }
 
@@ -62,17 +94,45 @@ async function loadExample(name) {
   }
 }
 
-/** Replace the graph: rebuild the node cards and the JSON text, then re-render. */
+/** Open a graph (a new document: the undo history starts here). */
 function setGraph(graph, name, { keepText = false } = {}) {
-  state.graph = graph;
   state.name = name || (graph && graph.name) || "graph";
-  $("#graph-name").textContent = graph && typeof graph.name === "string" ? graph.name : "";
-  const count = buildNodes($("#nodes"), graph, state.registry, {
-    onParam: setParam, onJump: jumpTo });
-  $("#node-count").textContent = `(${count})`;
-  $("#animated").hidden = !isAnimated(graph);
-  if (!keepText) writeJSON();
-  refreshNow();
+  state.keepText = keepText;
+  if (state.editor) state.editor.load(graph);
+  else changed(graph, { structural: true, loaded: true });
+  state.keepText = false;
+}
+
+/** Every change of the document, from the canvas, the inspector, the JSON panel or undo. */
+function changed(doc, info) {
+  state.graph = doc;
+  $("#graph-name").textContent = doc && typeof doc.name === "string" ? doc.name : "";
+  $("#node-count").textContent = `(${Object.keys(doc.nodes || {}).length})`;
+  $("#animated").hidden = !isAnimated(doc);
+  if (info.structural) buildInspector();
+  if (!state.keepText) writeJSON();
+  // a moved node changes ui only: the engine's graph and so the preview stay as they are
+  if (engineText(doc) === state.previewed && !preview.busy) return;
+  preview.request();
+  scheduleChannels();
+}
+
+function selected(ids) {
+  state.selected = ids.filter((id) => id !== OUTPUTS_ID);
+  buildInspector();
+}
+
+/** The param controls of the selected nodes (of every node when none is selected). */
+function buildInspector() {
+  const all = (state.graph && state.graph.nodes) || {};
+  const ids = state.selected.filter((id) => id in all);
+  const shown = ids.length ? Object.fromEntries(ids.map((id) => [id, all[id]])) : all;
+  buildNodes($("#nodes"), { nodes: shown }, state.registry, { onParam: setParam, onJump: jumpTo });
+  $("#inspector-scope").textContent = ids.length ? `selected: ${ids.join(", ")}` : "all nodes";
+  const rename = $("#rename");
+  rename.hidden = ids.length !== 1;
+  if (ids.length === 1) $("#rename-id").value = ids[0];
+  showAllProblems();
 }
 
 /** Whether a node depends on time, as its declaration says: a param declared `animates` is
@@ -96,20 +156,17 @@ function isAnimated(graph) {
 }
 
 function setParam(nodeId, name, value) {
-  const node = state.graph.nodes[nodeId];
-  if (!node.params || typeof node.params !== "object") node.params = {};
-  node.params[name] = value;
-  $("#animated").hidden = !isAnimated(state.graph); // e.g. a speed that now has an effect
-  writeJSON();
-  schedule();
+  if (state.editor) state.editor.setParam(nodeId, name, value);
+  else {
+    const node = state.graph.nodes[nodeId];
+    if (!node.params || typeof node.params !== "object") node.params = {};
+    node.params[name] = value;
+    changed(state.graph, { structural: false });
+  }
 }
 
 function jumpTo(nodeId) {
-  const card = document.querySelector(`.node[data-node="${CSS.escape(nodeId)}"]`);
-  if (!card) return;
-  card.scrollIntoView({ block: "nearest", behavior: "smooth" });
-  card.classList.add("flash");
-  setTimeout(() => card.classList.remove("flash"), 700);
+  if (state.editor) state.editor.view.select([nodeId]);
 }
 
 // ------------------------------------------------------------------ JSON panel
@@ -157,87 +214,64 @@ const onJSONEdit = debounce(() => {
   }
   box.classList.remove("invalid");
   jsonStatus("edited");
-  setGraph(graph, state.name, { keepText: true });
+  state.keepText = true;
+  if (state.editor) state.editor.apply(graph, { key: "json" });
+  else changed(graph, { structural: true });
+  state.keepText = false;
 }, 350);
 
 // ------------------------------------------------------------------ rendering
-const schedule = debounce(() => refreshNow(), 120);
+const preview = new Pump(renderPreview);
+const channelPump = new Pump(bakeChannels);
+const scheduleChannels = debounce(() => channelPump.request(), 150);
 
 function previewSize() {
   return parseInt($("#size").value, 10) || 384;
 }
 
 async function renderPreview() {
+  const graph = state.graph;
+  const text = engineText(graph);
   const size = previewSize();
-  const body = { graph: state.graph, scene: sceneJSON(), width: size, height: size,
-                 time: state.time, format: "json" };
+  const body = { graph, scene: sceneJSON(), width: size, height: size, time: state.time,
+                 format: "json" };
   const frame = $("#preview-frame");
   frame.classList.add("busy");
   const t0 = performance.now();
-  const res = await renderReq.run((signal) => postJSON("/api/render", body, signal));
-  if (!renderReq.busy) frame.classList.remove("busy");
-  if (res.stale) return;
-  frame.classList.toggle("stale", !res.ok);
-  if (res.ok) {
-    $("#preview").src = `data:image/png;base64,${res.value.image}`;
+  try {
+    const value = await postJSON("/api/render", body);
+    $("#preview").src = `data:image/png;base64,${value.image}`;
+    frame.classList.remove("stale");
     state.problems.render = [];
-    state.warnings.render = res.value.warnings || [];
-    showStats(res.value.stats, performance.now() - t0);
-  } else {
-    state.problems.render = problemsOf(res.error);
+    state.warnings.render = value.warnings || [];
+    $("#stats").innerHTML = statsHTML(value.stats, performance.now() - t0);
+  } catch (err) {
+    frame.classList.add("stale");
+    state.problems.render = problemsOf(err);
     state.warnings.render = [];
+  } finally {
+    frame.classList.remove("busy");
+    state.previewed = text;
+    state.previews = (state.previews || 0) + 1;
   }
   showAllProblems();
 }
 
-async function bakeThumbs() {
-  const outputs = state.graph && state.graph.outputs && typeof state.graph.outputs === "object"
-    ? Object.keys(state.graph.outputs) : [];
+async function bakeChannels() {
+  const graph = state.graph;
+  const outputs = graph && graph.outputs && typeof graph.outputs === "object" ? Object.keys(graph.outputs) : [];
   const channels = outputs.length ? outputs : ["diffuse"];
-  const body = { graph: state.graph, width: THUMB, height: THUMB, time: state.time, channels,
-                 format: "json" };
-  const res = await bakeReq.run((signal) => postJSON("/api/bake", body, signal));
-  if (res.stale) return;
-  const box = $("#thumbs");
-  if (res.ok) {
+  const body = { graph, width: THUMB, height: THUMB, time: state.time, channels, format: "json" };
+  try {
+    const value = await postJSON("/api/bake", body);
     state.problems.bake = [];
-    state.warnings.bake = res.value.warnings || [];
-    box.replaceChildren(...Object.entries(res.value.channels).map(([name, ch]) => {
-      const fig = document.createElement("figure");
-      fig.className = "thumb";
-      fig.dataset.channel = name;
-      const img = new Image(THUMB, THUMB);
-      img.src = `data:image/png;base64,${ch.png}`;
-      img.alt = name;
-      img.title = `${name}: ${ch.encoding}, ${ch.bits}-bit` + (ch.scale != null
-        ? `, value = ${fmt(ch.offset)} + pixel × ${fmt(ch.scale)}` : "");
-      const cap = document.createElement("figcaption");
-      cap.textContent = name;
-      fig.append(img, cap);
-      return fig;
-    }));
-  } else {
-    state.problems.bake = problemsOf(res.error);
+    state.warnings.bake = value.warnings || [];
+    $("#thumbs").replaceChildren(...channelFigures(value.channels, THUMB));
+  } catch (err) {
+    state.problems.bake = problemsOf(err);
     state.warnings.bake = [];
   }
   showAllProblems();
-}
-
-function refreshNow({ thumbs = true } = {}) {
-  if (!state.graph) return Promise.resolve();
-  const jobs = [renderPreview()];
-  if (thumbs) jobs.push(bakeThumbs());
-  return Promise.all(jobs);
-}
-
-function problemsOf(err) {
-  if (err instanceof ApiError) {
-    if (err.status === 503 || err.status === 504) {
-      return [{ node: null, text: `${err.message}: ${err.problems.map((p) => p.message).join("; ")}` }];
-    }
-    return err.problems.length ? err.problems : [{ node: null, text: err.message }];
-  }
-  return [{ node: null, text: `request failed: ${err.message}` }];
 }
 
 function unique(list) {
@@ -250,10 +284,22 @@ function unique(list) {
   });
 }
 
+/** Problems next to their node: on the canvas box and in the inspector card; the rest (no
+ * node, or a node not shown) above the preview. An output's problem marks the outputs node. */
 function showAllProblems() {
   const all = unique([...state.problems.render, ...state.problems.bake]);
   const warnings = unique([...state.warnings.render, ...state.warnings.bake]);
   const rest = showProblems($("#nodes"), all, warnings);
+  if (state.editor) {
+    const byNode = new Map();
+    for (const p of all) {
+      const id = p.node != null ? p.node : String(p.field || "").startsWith("outputs") ? OUTPUTS_ID : null;
+      if (id == null || !state.editor.view.byId.has(id)) continue;
+      if (!byNode.has(id)) byNode.set(id, []);
+      byNode.get(id).push(p.field ? `${p.field}: ${p.message || p.text}` : p.message || p.text);
+    }
+    state.editor.view.setProblems(byNode);
+  }
   showGlobal(rest);
 }
 
@@ -265,17 +311,43 @@ function showGlobal(problems) {
   }));
 }
 
-function fmt(x) {
-  return Math.abs(x) >= 100 ? x.toFixed(0) : x.toPrecision(3);
+let toastTimer = null;
+function toast(text, kind = "info") {
+  const t = $("#toast");
+  t.textContent = text;
+  t.dataset.kind = kind;
+  t.hidden = false;
+  clearTimeout(toastTimer);
+  toastTimer = setTimeout(() => { t.hidden = true; }, kind === "refused" ? 6000 : 2500);
 }
 
-function showStats(st, clientMs) {
-  const server = st.times && st.times.total != null ? st.times.total * 1000 : null;
-  const parts = [`render <b>${clientMs.toFixed(0)} ms</b>`];
-  if (server != null) parts.push(`server ${server.toFixed(0)} ms`);
-  parts.push(`<b>${st.nodes_evaluated ?? 0}</b> evaluated / <b>${st.nodes_cached ?? 0}</b> cached`);
-  if (st.points_shaded != null) parts.push(`${st.points_shaded.toLocaleString()} points`);
-  $("#stats").innerHTML = parts.join(" · ");
+// ------------------------------------------------------------------ the test contract
+function contract() {
+  const ed = state.editor;
+  return {
+    graph: () => JSON.parse(JSON.stringify(state.graph)),
+    load: (graph) => setGraph(graph, (graph && graph.name) || "graph"),
+    nodeIds: () => Object.keys(state.graph.nodes || {}),
+    nodeRect: (id) => (ed ? ed.view.nodeRect(id) : null),
+    socketPosition: (id, side, name) => (ed ? ed.view.socketPosition(id, side, name) : null),
+    /** Resolves once the canvas has drawn and the preview of the current graph arrived. */
+    ready: async () => {
+      for (;;) {
+        await new Promise((r) => requestAnimationFrame(() => setTimeout(r, 0)));
+        if (state.previewed === engineText(state.graph) && !preview.busy) return true;
+        await preview.settled();
+      }
+    },
+    selected: () => (ed ? ed.view.selectedIds() : []),
+    problems: () => (ed ? Object.fromEntries(ed.view.problems) : {}),
+    thumbnails: () => (ed ? ed.thumbnailsShown() : []),
+    previews: () => state.previews || 0,
+    undo: () => ed && ed.undo(),
+    redo: () => ed && ed.redo(),
+    fit: () => ed && ed.view.fit(),
+    drawMs: () => (ed ? ed.view.timedDraw() : null),
+    canvas: ed ? ed.view.canvas : null,
+  };
 }
 
 // ------------------------------------------------------------------ controls
@@ -284,29 +356,53 @@ function wireControls() {
   $("#json").addEventListener("blur", () => { if (!$("#json").classList.contains("invalid")) writeJSON(); });
   $("#download").addEventListener("click", download);
   $("#upload").addEventListener("change", upload);
+  $("#new").addEventListener("click", () => setGraph(emptyGraph(), "untitled"));
+  if (state.editor) {
+    const ed = state.editor;
+    $("#add-node").addEventListener("click", () => {
+      const r = $("#canvas-host").getBoundingClientRect();
+      ed.openSearch(r.left + r.width / 2 - 160, r.top + 60);
+    });
+    $("#fit").addEventListener("click", () => ed.view.fit());
+    $("#undo").addEventListener("click", () => ed.undo());
+    $("#redo").addEventListener("click", () => ed.redo());
+    // a slider drag (pointer down .. up) or a typed value (.. change) is one undo step
+    document.addEventListener("pointerup", () => ed.closeStep());
+    $("#nodes").addEventListener("change", () => setTimeout(() => ed.closeStep(), 0));
+    $("#rename").addEventListener("submit", (e) => {
+      e.preventDefault();
+      const from = state.selected[0];
+      const to = $("#rename-id").value.trim();
+      if (from && to) ed.rename(from, to);
+    });
+  }
 
   for (const radio of document.querySelectorAll('input[name="model"]')) {
-    radio.addEventListener("change", () => { sceneState.model = radio.value; schedulePreview(); });
+    radio.addEventListener("change", () => { sceneState.model = radio.value; preview.request(); });
   }
-  $("#geometry").addEventListener("change", (e) => { sceneState.geometry = e.target.value; schedulePreview(); });
-  $("#size").addEventListener("change", () => schedulePreview());
+  $("#geometry").addEventListener("change", (e) => { sceneState.geometry = e.target.value; preview.request(); });
+  $("#size").addEventListener("change", () => preview.request());
   for (const key of ["azimuth", "elevation", "intensity", "exposure"]) {
     $(`#${key}`).addEventListener("input", (e) => {
       sceneState[key] = parseFloat(e.target.value);
       lightLabel();
-      schedulePreview();
+      preview.request();
     });
   }
   lightLabel();
   $("#time").addEventListener("input", (e) => {
-    state.time = parseFloat(e.target.value);
-    timeLabel();
-    schedule();
+    setTime(parseFloat(e.target.value));
+    preview.request();
+    scheduleChannels();
   });
   $("#play").addEventListener("click", togglePlay);
 }
 
-const schedulePreview = debounce(() => renderPreview(), 100);
+function setTime(t) {
+  state.time = t;
+  if (state.editor) state.editor.setTime(t);
+  timeLabel();
+}
 
 function lightLabel() {
   const s = sceneState;
@@ -323,7 +419,7 @@ async function togglePlay() {
   state.playing = !state.playing;
   $("#play").setAttribute("aria-pressed", String(state.playing));
   $("#play").textContent = state.playing ? "pause" : "play";
-  if (!state.playing) { refreshNow(); return; }
+  if (!state.playing) { preview.request(); scheduleChannels(); return; }
   let last = performance.now();
   // One frame in flight at a time: the next starts when the previous one has arrived.
   while (state.playing) {
@@ -331,9 +427,11 @@ async function togglePlay() {
     state.time = (state.time + (now - last) / 1000) % TIME_MAX;
     last = now;
     timeLabel();
-    await refreshNow({ thumbs: false });
+    preview.request();
+    await preview.settled();
     await new Promise((r) => requestAnimationFrame(r));
   }
+  setTime(state.time);
 }
 
 function download() {

@@ -161,4 +161,4 @@ class Health(BaseModel):
     cache: dict[str, int]
     limits: dict[str, int | float]
     plugins: Plugins = Field(description="node-type plugins (docs/plugins.md)")
-    editor: Editor = Field(description="the web editor's canvas library (docs/editor-deps.md)")
+    editor: Editor = Field(description="the web editor's canvas library (docs/editor.md)")

@@ -193,6 +193,24 @@ def test_link_dragged_into_empty_canvas_adds_a_connected_node(page):
     assert page.errors == []
 
 
+def test_box_select_with_ctrl_drag(page):
+    page.select_option("#example", "marble")
+    page.wait_for_function(f"{ED}.nodeIds().includes('veins')")
+    settle(page)
+    rects = [page.evaluate(f"{ED}.nodeRect({json.dumps(i)})") for i in ("veins", "sharp")]
+    x0 = min(r["x"] for r in rects) - 10
+    y0 = min(r["y"] for r in rects) - 10
+    x1 = max(r["x"] + r["width"] for r in rects) + 10
+    y1 = max(r["y"] + r["height"] for r in rects) + 10
+    page.keyboard.down("Control")
+    drag(page, {"x": x0, "y": y0}, {"x": x1, "y": y1})
+    page.keyboard.up("Control")
+    assert {"veins", "sharp"} <= set(page.evaluate(f"{ED}.selected()"))
+    assert "selected:" in page.inner_text("#inspector-scope")
+    page.mouse.click(x1 + 200, y1 + 50)  # empty canvas: clears the selection
+    assert page.evaluate(f"{ED}.selected()") == []
+
+
 def test_slider_drag_is_one_undo_step_and_rename_follows_links(page):
     page.select_option("#example", "marble")
     page.wait_for_function(f"{ED}.nodeIds().includes('veins')")
@@ -310,3 +328,24 @@ def test_graphs_the_engine_rejects_are_drawn_with_their_problems(page):
         page.evaluate(f"{ED}.load({junk if junk != 'not json' else json.dumps(junk)})")
         settle(page)
     assert page.errors == []
+
+
+def test_without_the_canvas_library_the_page_says_what_is_missing(url, page):
+    context = page.context.browser.new_context(viewport={"width": 1440, "height": 920})
+    try:
+        pg = context.new_page()
+        errors = []
+        pg.on("pageerror", lambda e: errors.append(str(e)))
+        pg.route("**/node_modules/**", lambda route: route.fulfill(status=404, body="missing"))
+        pg.goto(url + "/#example=marble")
+        msg = pg.locator("#canvas-missing")
+        msg.wait_for(state="visible", timeout=30_000)
+        assert "@comfyorg/litegraph" in msg.inner_text() and "make run" in msg.inner_text()
+        # the inspector, JSON panel and preview still work
+        pg.wait_for_selector('.node[data-node="veins"]')
+        pg.wait_for_function("document.querySelector('#preview').src.startsWith('data:')",
+                             timeout=60_000)
+        assert pg.evaluate(f"{ED}.nodeIds()") == ["veins", "sharp", "tint"]
+        assert errors == []
+    finally:
+        context.close()

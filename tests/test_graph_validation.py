@@ -140,9 +140,10 @@ def test_text_fields_must_be_strings():
     assert {(p.node, p.field) for p in ps} == {("u", "doc"), (None, "description")}
 
 
-def test_invalid_node_id():
-    ps, text = problems(g({"a.b": {"type": "uv"}}))
-    assert "invalid node id" in text
+@pytest.mark.parametrize("bad", ["a.b", "a\n", "1a", "-a", "a b", "", "x" * 65])
+def test_invalid_node_id(bad):
+    ps, text = problems(g({bad: {"type": "uv"}}))
+    assert "invalid node id" in text and ps[0].node == bad
 
 
 def test_bad_literal_shape():

@@ -7,7 +7,7 @@
 // top-left of a node's title bar); page CSS pixels = canvas rect + (graph + offset) * scale.
 
 import {
-  OUTPUTS_ID, channelSockets, inputSockets, isObject, linkRefusal, links, outputSockets,
+  OUTPUTS_ID, channelSockets, has, inputSockets, isObject, linkRefusal, links, outputSockets,
   parseRef, readPath, wouldCycle, writePath,
 } from "./graphdoc.js";
 
@@ -62,6 +62,7 @@ export class CanvasView {
     this.pending = false;
     const { LGraph, LGraphCanvas, LiteGraph } = lib;
     LiteGraph.release_link_on_empty_shows_menu = false;
+    LiteGraph.alt_drag_do_clone_nodes = false; // a clone would bypass the document
     // Every drop is tried; onConnectInput decides with the engine's conversion rules and
     // says why when it refuses (litegraph's own type check would refuse silently).
     LiteGraph.isValidConnection = () => true;
@@ -273,7 +274,7 @@ export class CanvasView {
     ui.nodes = isObject(ui.nodes) ? ui.nodes : {};
     const titleH = this.lib.LiteGraph.NODE_TITLE_HEIGHT;
     for (const [id, n] of this.byId) {
-      if (!(id in out.nodes) && id !== OUTPUTS_ID) continue;
+      if (!has(out.nodes, id) && id !== OUTPUTS_ID) continue;
       ui.nodes[id] = { x: Math.round(n.pos[0]), y: Math.round(n.pos[1] - titleH) };
       for (const slot of n.inputs) {
         const link = slot.link != null ? this.graph.getLink(slot.link) : null;

@@ -6,7 +6,7 @@
 
 import { CanvasView, THUMB } from "./canvas.js";
 import {
-  OUTPUTS_ID, emptyGraph, freshId, inputSockets, isObject, linkRefusal, links, normalise,
+  OUTPUTS_ID, emptyGraph, freshId, has, inputSockets, isObject, linkRefusal, links, normalise,
   outputSockets, pasteSnippet, removeNodes, renameNode, snippet, uiNodes, upstreamKey, writePath,
 } from "./graphdoc.js";
 import { History } from "./history.js";
@@ -130,7 +130,7 @@ export class Editor {
   }
 
   /** Set one param of node `id` (undefined removes it). Edits of the same param coalesce
-   * while the history holds its key (the page holds it during a slider drag). */
+   * until closeStep() (the page calls it when a slider drag ends or a value is committed). */
   setParam(id, name, value) {
     const node = this.doc.nodes[id];
     if (!isObject(node)) return;
@@ -146,10 +146,6 @@ export class Editor {
     else this.view.refreshNode(id);
     this.onChange(this.doc, { structural: false, node: id });
     this.scheduleThumbs();
-  }
-
-  holdParam(id, name) {
-    this.history.hold(`param:${id}:${name}`);
   }
 
   closeStep() {
@@ -369,7 +365,7 @@ export class Editor {
     while (this.thumbBusy < THUMB_JOBS && this.thumbQueue.size) {
       const id = this.thumbQueue.values().next().value;
       this.thumbQueue.delete(id);
-      if (!(id in this.doc.nodes)) continue;
+      if (!has(this.doc.nodes, id)) continue;
       const key = this.thumbKey(id);
       if (this.thumbKeys.get(id) === key) continue;
       this.thumbBusy++;

@@ -8,7 +8,19 @@
 // color -> float luminance, anything else (color <-> vector, vector -> float) is refused.
 
 export const OUTPUTS_ID = "@outputs";
-const ID_RE = /^[^\W\d][\w-]{0,63}$/u;
+// texgraph's id rule (texgraph/core/graph.py ID_PATTERN, Python's Unicode \w): a letter of
+// any script, _ or a non-decimal number, then letters, numbers, _ or -; 64 at most.
+const ID_RE = /^[\p{L}\p{Nl}\p{No}_][\p{L}\p{N}_-]{0,63}$/u;
+
+/** Own keys only: a node may be called "constructor" or "__proto__". */
+export function has(obj, key) {
+  return obj !== null && typeof obj === "object" && Object.hasOwn(obj, key);
+}
+
+/** obj[key] = value, also for "__proto__" (which plain assignment would not store). */
+export function setOwn(obj, key, value) {
+  Object.defineProperty(obj, key, { value, enumerable: true, writable: true, configurable: true });
+}
 
 export function clone(value) {
   return value === undefined ? undefined : JSON.parse(JSON.stringify(value));
@@ -150,7 +162,7 @@ export function upstream(graph, id, reg) {
   const stack = [id];
   while (stack.length) {
     for (const src of byNode.get(stack.pop()) || []) {
-      if (!seen.has(src) && src in graph.nodes) {
+      if (!seen.has(src) && has(graph.nodes, src)) {
         seen.add(src);
         stack.push(src);
       }
@@ -168,11 +180,11 @@ export function wouldCycle(graph, from, to, reg) {
 export function freshId(graph, base, taken = new Set()) {
   let stem = String(base).replace(/[^\w-]/gu, "_");
   if (!ID_RE.test(stem)) stem = `n_${stem}`.slice(0, 60);
-  if (!(stem in graph.nodes) && !taken.has(stem)) return stem;
+  if (!has(graph.nodes, stem) && !taken.has(stem)) return stem;
   const root = stem.replace(/_\d+$/u, "");
   for (let i = 2; ; i++) {
     const id = `${root}_${i}`;
-    if (!(id in graph.nodes) && !taken.has(id)) return id;
+    if (!has(graph.nodes, id) && !taken.has(id)) return id;
   }
 }
 
@@ -195,17 +207,17 @@ function retargetLinks(graph, rename, reg) {
 
 /** Rename node `from` to `to` everywhere (links, outputs, ui). Returns an error text or null. */
 export function renameNode(graph, from, to, reg) {
-  if (!(from in graph.nodes)) return `no node ${from}`;
+  if (!has(graph.nodes, from)) return `no node ${from}`;
   if (from === to) return null;
   if (!validId(to)) return `'${to}' is not a node id (a letter or _, then letters, digits, _ or -; at most 64)`;
-  if (to in graph.nodes) return `a node '${to}' exists already`;
+  if (has(graph.nodes, to)) return `a node '${to}' exists already`;
   const nodes = {};
-  for (const [id, n] of Object.entries(graph.nodes)) nodes[id === from ? to : id] = n;
+  for (const [id, n] of Object.entries(graph.nodes)) setOwn(nodes, id === from ? to : id, n);
   graph.nodes = nodes;
   retargetLinks(graph, new Map([[from, to]]), reg);
   const ui = isObject(graph.ui) && isObject(graph.ui.nodes) ? graph.ui.nodes : null;
-  if (ui && from in ui) {
-    ui[to] = ui[from];
+  if (ui && has(ui, from)) {
+    setOwn(ui, to, ui[from]);
     delete ui[from];
   }
   return null;
@@ -224,15 +236,15 @@ export function removeNodes(graph, ids, reg) {
 
 /** The nodes `ids` as a texgraph/1 snippet, keeping only links between them. */
 export function snippet(graph, ids, reg) {
-  const keep = new Set(ids.filter((id) => id in graph.nodes));
+  const keep = new Set(ids.filter((id) => has(graph.nodes, id)));
   const out = { texgraph: 1, name: "snippet", nodes: {}, outputs: {} };
-  for (const id of keep) out.nodes[id] = clone(graph.nodes[id]);
+  for (const id of keep) setOwn(out.nodes, id, clone(graph.nodes[id]));
   for (const l of links(out, reg)) {
     if (!keep.has(l.from.node)) writePath(out, l.to, l.path, undefined);
   }
   const ui = isObject(graph.ui) && isObject(graph.ui.nodes) ? graph.ui.nodes : {};
   const pos = {};
-  for (const id of keep) if (isObject(ui[id])) pos[id] = clone(ui[id]);
+  for (const id of keep) if (has(ui, id) && isObject(ui[id])) setOwn(pos, id, clone(ui[id]));
   if (Object.keys(pos).length) out.ui = { nodes: pos };
   return out;
 }
@@ -253,23 +265,24 @@ export function pasteSnippet(graph, data, at, reg) {
     rename.set(id, fresh);
   }
   const part = { nodes: {}, outputs: {} };
-  for (const [id, n] of Object.entries(data.nodes)) part.nodes[rename.get(id)] = clone(n);
+  for (const [id, n] of Object.entries(data.nodes)) setOwn(part.nodes, rename.get(id), clone(n));
   for (const l of links(part, reg)) {
     const value = rename.has(l.from.node) ? retarget(l.ref, rename) : undefined;
     writePath(part, l.to, l.path, value);
   }
   const ui = isObject(data.ui) && isObject(data.ui.nodes) ? data.ui.nodes : {};
-  const xs = Object.values(ui).filter(isObject);
+  // the snippet's own nodes only (a copied "@outputs" position is not a node's)
+  const xs = Object.keys(data.nodes).filter((id) => has(ui, id) && isObject(ui[id])).map((id) => ui[id]);
   const x0 = xs.length ? Math.min(...xs.map((p) => Number(p.x) || 0)) : 0;
   const y0 = xs.length ? Math.min(...xs.map((p) => Number(p.y) || 0)) : 0;
-  Object.assign(graph.nodes, part.nodes);
+  for (const [id, n] of Object.entries(part.nodes)) setOwn(graph.nodes, id, n);
   const pos = uiNodes(graph);
   let k = 0;
   for (const [old, id] of rename) {
-    const p = ui[old];
-    pos[id] = isObject(p)
+    const p = has(ui, old) ? ui[old] : null;
+    setOwn(pos, id, isObject(p)
       ? { x: Math.round(at.x + (Number(p.x) || 0) - x0), y: Math.round(at.y + (Number(p.y) || 0) - y0) }
-      : { x: Math.round(at.x + 30 * k), y: Math.round(at.y + 30 * k) };
+      : { x: Math.round(at.x + 30 * k), y: Math.round(at.y + 30 * k) });
     k++;
   }
   return [...rename.values()];

@@ -1,6 +1,7 @@
 // Undo / redo over whole-graph snapshots (texgraph/1 JSON text). Every edit is one step;
-// edits that share a coalesce key while it is held open (a slider drag, typing in a box)
-// replace the step they started instead of adding one.
+// consecutive edits made with the same coalesce key (a slider drag, typing in a box) amend
+// the step the first of them made, until close() (the pointer is released, the value
+// committed) or an edit with another key.
 
 export class History {
   constructor(limit = 500) {
@@ -8,7 +9,7 @@ export class History {
     this.past = [];   // snapshots before the current one
     this.future = []; // snapshots undone, newest first to redo last
     this.current = null;
-    this.openKey = null;
+    this.stepKey = null; // the key of the edit that made `current`, while it may be amended
   }
 
   /** Start over from `snapshot` (a load: nothing to undo). */
@@ -16,38 +17,32 @@ export class History {
     this.past = [];
     this.future = [];
     this.current = snapshot;
-    this.openKey = null;
+    this.stepKey = null;
   }
 
-  /** Record `snapshot` as the state after an edit; false when nothing changed. An edit with
-   * the same `key` as the open one amends that step (see hold). */
+  /** Record `snapshot` as the state after an edit; false when nothing changed. */
   push(snapshot, key = null) {
     if (snapshot === this.current) return false;
-    if (!(key !== null && key === this.openKey && this.past.length)) {
+    if (key === null || key !== this.stepKey) {
       this.past.push(this.current);
       if (this.past.length > this.limit) this.past.shift();
     }
     this.current = snapshot;
     this.future = [];
-    this.openKey = key;
+    this.stepKey = key;
     return true;
   }
 
-  /** Keep coalescing edits with `key` (e.g. while a pointer is down on a slider). */
-  hold(key) {
-    this.openKey = key;
-  }
-
-  /** Close the open step: the next edit is a new step even if its key matches. */
+  /** End the open step: the next edit is a step of its own even if its key matches. */
   close() {
-    this.openKey = null;
+    this.stepKey = null;
   }
 
   undo() {
     if (!this.past.length) return null;
     this.future.push(this.current);
     this.current = this.past.pop();
-    this.openKey = null;
+    this.stepKey = null;
     return this.current;
   }
 
@@ -55,7 +50,7 @@ export class History {
     if (!this.future.length) return null;
     this.past.push(this.current);
     this.current = this.future.pop();
-    this.openKey = null;
+    this.stepKey = null;
     return this.current;
   }
 }

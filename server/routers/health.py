@@ -17,7 +17,7 @@ router = APIRouter(prefix="/api", tags=["service"])
 
 # The web editor's node-canvas library: pinned in web/package.json and web/package-lock.json,
 # installed by `make run` / `make test` (`npm ci` in web/) into web/node_modules, which the
-# service serves at /node_modules/... and the wheel ships (docs/editor-deps.md).
+# service serves at /node_modules/... and the wheel ships (docs/editor.md).
 CANVAS_LIBRARY = "@comfyorg/litegraph"
 CANVAS_FILES = ("dist/litegraph.es.js", "dist/css/litegraph.css")
 

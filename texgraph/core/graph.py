@@ -360,7 +360,7 @@ def validate(data: Any, *, base_dir: Path | None = None, max_nodes: int = MAX_NO
                                                 f"{max_nodes}"))
     nodes: dict[str, Node] = {}
     for node_id, raw in raw_nodes.items():
-        if not isinstance(node_id, str) or not ID_PATTERN.match(node_id):
+        if not isinstance(node_id, str) or not ID_PATTERN.fullmatch(node_id):
             problems.append(Problem(node_id, None, "invalid node id: use letters, digits, _ or "
                                     "- (starting with a letter or _), at most 64 characters, "
                                     "no '.'"))

@@ -66,6 +66,7 @@ ALLOWED = {
     ("web/search.js", "input"): "the HTML element and input events",
     ("web/controls.js", "gradient"): "the CSS class of a colour-ramp bar",
     ("web/scene.js", "direction"): "the scene light's direction field",
+    ("web/scene.js", "input"): "input events of the scene controls",
 }
 
 

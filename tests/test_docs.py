@@ -1,4 +1,5 @@
-"""Docs generated from the registry are current; README starts with the two commands."""
+"""Docs generated from the registry are current; README starts with the two commands; every
+relative link and image in README.md and docs/ names a file that exists."""
 
 import sys
 from pathlib import Path
@@ -18,3 +19,19 @@ def test_readme_opens_with_make_run_and_make_test():
     lines = (ROOT / "README.md").read_text().splitlines()
     block = lines[lines.index("```sh") + 1: lines.index("```sh") + 3]
     assert block[0].startswith("make run") and block[1].startswith("make test")
+
+
+def test_relative_links_and_images_in_the_docs_exist():
+    import re
+
+    root = ROOT
+    pages = [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+    missing = []
+    for page in pages:
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text()):
+            if "://" in target or target.startswith(("#", "mailto:")):
+                continue
+            path = (page.parent / target.split("#")[0]).resolve()
+            if not path.exists():
+                missing.append(f"{page.relative_to(root)}: {target}")
+    assert not missing, "links to files that do not exist: " + ", ".join(missing)

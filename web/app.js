@@ -4,11 +4,12 @@
 
 import { getJSON, postJSON, debounce } from "./api.js";
 import { buildNodes, failingConditions, showProblems } from "./controls.js";
-import { OUTPUTS_ID, emptyGraph } from "./graphdoc.js";
+import { contract } from "./contract.js";
+import { OUTPUTS_ID, emptyGraph, formatJSON } from "./graphdoc.js";
 import {
   Pump, bakeNodeURL, channelFigures, engineText, problemsOf, statsHTML,
 } from "./preview.js";
-import { sceneJSON, sceneState } from "./scene.js";
+import { sceneJSON, wireScene } from "./scene.js";
 
 const $ = (sel) => document.querySelector(sel);
 const THUMB = 96;
@@ -52,7 +53,9 @@ async function init() {
       onChange: changed, onSelect: selected, notify: toast,
     });
   }
-  window.texgraphEditor = contract();
+  window.texgraphEditor = contract({
+    editor: state.editor, preview, graph: () => state.graph, previewed: () => state.previewed,
+    previews: () => state.previews || 0, load: (g) => setGraph(g, (g && g.name) || "graph") });
 
   const picker = $("#example");
   picker.replaceChildren(...examples.examples.map((ex) => {
@@ -176,24 +179,6 @@ function writeJSON() {
   box.value = formatJSON(state.graph);
   box.classList.remove("invalid");
   jsonStatus("");
-}
-
-/** JSON with 2-space indents, short arrays of numbers ([r, g, b], stops) on one line. */
-export function formatJSON(value, indent = "") {
-  const flat = (v) => v === null || typeof v !== "object" ||
-    (Array.isArray(v) && v.every((x) => x === null || typeof x !== "object" || flat(x)));
-  if (Array.isArray(value) && flat(value)) {
-    const one = JSON.stringify(value).replace(/,/g, ", ");
-    if (one.length <= 72) return one;
-  }
-  if (value === null || typeof value !== "object") return JSON.stringify(value);
-  const inner = indent + "  ";
-  const items = Array.isArray(value)
-    ? value.map((v) => inner + formatJSON(v, inner))
-    : Object.entries(value).map(([k, v]) => `${inner}${JSON.stringify(k)}: ${formatJSON(v, inner)}`);
-  if (!items.length) return Array.isArray(value) ? "[]" : "{}";
-  const [open, close] = Array.isArray(value) ? ["[", "]"] : ["{", "}"];
-  return `${open}\n${items.join(",\n")}\n${indent}${close}`;
 }
 
 function jsonStatus(text, error = false) {
@@ -321,35 +306,6 @@ function toast(text, kind = "info") {
   toastTimer = setTimeout(() => { t.hidden = true; }, kind === "refused" ? 6000 : 2500);
 }
 
-// ------------------------------------------------------------------ the test contract
-function contract() {
-  const ed = state.editor;
-  return {
-    graph: () => JSON.parse(JSON.stringify(state.graph)),
-    load: (graph) => setGraph(graph, (graph && graph.name) || "graph"),
-    nodeIds: () => Object.keys(state.graph.nodes || {}),
-    nodeRect: (id) => (ed ? ed.view.nodeRect(id) : null),
-    socketPosition: (id, side, name) => (ed ? ed.view.socketPosition(id, side, name) : null),
-    /** Resolves once the canvas has drawn and the preview of the current graph arrived. */
-    ready: async () => {
-      for (;;) {
-        await new Promise((r) => requestAnimationFrame(() => setTimeout(r, 0)));
-        if (state.previewed === engineText(state.graph) && !preview.busy) return true;
-        await preview.settled();
-      }
-    },
-    selected: () => (ed ? ed.view.selectedIds() : []),
-    problems: () => (ed ? Object.fromEntries(ed.view.problems) : {}),
-    thumbnails: () => (ed ? ed.thumbnailsShown() : []),
-    previews: () => state.previews || 0,
-    undo: () => ed && ed.undo(),
-    redo: () => ed && ed.redo(),
-    fit: () => ed && ed.view.fit(),
-    drawMs: () => (ed ? ed.view.timedDraw() : null),
-    canvas: ed ? ed.view.canvas : null,
-  };
-}
-
 // ------------------------------------------------------------------ controls
 function wireControls() {
   $("#json").addEventListener("input", onJSONEdit);
@@ -377,19 +333,7 @@ function wireControls() {
     });
   }
 
-  for (const radio of document.querySelectorAll('input[name="model"]')) {
-    radio.addEventListener("change", () => { sceneState.model = radio.value; preview.request(); });
-  }
-  $("#geometry").addEventListener("change", (e) => { sceneState.geometry = e.target.value; preview.request(); });
-  $("#size").addEventListener("change", () => preview.request());
-  for (const key of ["azimuth", "elevation", "intensity", "exposure"]) {
-    $(`#${key}`).addEventListener("input", (e) => {
-      sceneState[key] = parseFloat(e.target.value);
-      lightLabel();
-      preview.request();
-    });
-  }
-  lightLabel();
+  wireScene(() => preview.request());
   $("#time").addEventListener("input", (e) => {
     setTime(parseFloat(e.target.value));
     preview.request();
@@ -402,12 +346,6 @@ function setTime(t) {
   state.time = t;
   if (state.editor) state.editor.setTime(t);
   timeLabel();
-}
-
-function lightLabel() {
-  const s = sceneState;
-  $("#light-out").textContent =
-    `az ${s.azimuth}°, el ${s.elevation}°, I ${s.intensity.toFixed(2)}, ${s.exposure >= 0 ? "+" : ""}${s.exposure.toFixed(1)} EV`;
 }
 
 function timeLabel() {

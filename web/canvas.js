@@ -78,7 +78,8 @@ export class CanvasView {
     canvas.default_connection_color_byTypeOff = { ...SOCKET_COLORS };
     Object.assign(LGraphCanvas.link_type_colors, SOCKET_COLORS);
     canvas.onNodeMoved = () => this.changed();
-    canvas.onSelectionChange = () => this.cb.onSelect(this.selectedIds());
+    // a rebuild clears and restores the selection: not a change the page should hear about
+    canvas.onSelectionChange = () => { if (!this.loading) this.cb.onSelect(this.selectedIds()); };
     canvas.linkConnector.events.addEventListener("dropped-on-canvas", (e) => {
       const lc = canvas.linkConnector;
       const first = lc.renderLinks[0];
@@ -148,6 +149,7 @@ export class CanvasView {
     } finally {
       this.loading = false;
     }
+    if (this.selectedIds().length !== keep.size) this.cb.onSelect(this.selectedIds());
     this.canvas.setDirty(true, true);
   }
 

@@ -301,3 +301,21 @@ export function upstreamKey(graph, id, reg) {
   const ids = [id, ...[...upstream(graph, id, reg)].sort()];
   return JSON.stringify(ids.map((n) => [n, graph.nodes[n]]));
 }
+
+/** JSON with 2-space indents, short arrays of numbers ([r, g, b], stops) on one line. */
+export function formatJSON(value, indent = "") {
+  const flat = (v) => v === null || typeof v !== "object" ||
+    (Array.isArray(v) && v.every((x) => x === null || typeof x !== "object" || flat(x)));
+  if (Array.isArray(value) && flat(value)) {
+    const one = JSON.stringify(value).replace(/,/g, ", ");
+    if (one.length <= 72) return one;
+  }
+  if (value === null || typeof value !== "object") return JSON.stringify(value);
+  const inner = indent + "  ";
+  const items = Array.isArray(value)
+    ? value.map((v) => inner + formatJSON(v, inner))
+    : Object.entries(value).map(([k, v]) => `${inner}${JSON.stringify(k)}: ${formatJSON(v, inner)}`);
+  if (!items.length) return Array.isArray(value) ? "[]" : "{}";
+  const [open, close] = Array.isArray(value) ? ["[", "]"] : ["{", "}"];
+  return `${open}\n${items.join(",\n")}\n${indent}${close}`;
+}

@@ -30,3 +30,26 @@ export function sceneJSON(s = sceneState) {
     ],
   };
 }
+
+/** Wire the shading, geometry, size and light controls; `changed()` after each edit. */
+export function wireScene(changed) {
+  const $ = (sel) => document.querySelector(sel);
+  const label = () => {
+    const s = sceneState;
+    $("#light-out").textContent = `az ${s.azimuth}°, el ${s.elevation}°, I ${s.intensity.toFixed(2)}, ` +
+      `${s.exposure >= 0 ? "+" : ""}${s.exposure.toFixed(1)} EV`;
+  };
+  for (const radio of document.querySelectorAll('input[name="model"]')) {
+    radio.addEventListener("change", () => { sceneState.model = radio.value; changed(); });
+  }
+  $("#geometry").addEventListener("change", (e) => { sceneState.geometry = e.target.value; changed(); });
+  $("#size").addEventListener("change", () => changed());
+  for (const key of ["azimuth", "elevation", "intensity", "exposure"]) {
+    $(`#${key}`).addEventListener("input", (e) => {
+      sceneState[key] = parseFloat(e.target.value);
+      label();
+      changed();
+    });
+  }
+  label();
+}

@@ -1,0 +1,33 @@
+// window.texgraphEditor: the page's contract for tests and integrators (docs/editor.md).
+// Coordinates are page CSS pixels of what is drawn now.
+
+import { engineText } from "./preview.js";
+
+/** `editor` may be null (the canvas library is missing): the graph members still work. */
+export function contract({ editor, preview, graph, previewed, previews, load }) {
+  const ed = editor;
+  return {
+    graph: () => JSON.parse(JSON.stringify(graph())),
+    load,
+    nodeIds: () => Object.keys(graph().nodes || {}),
+    nodeRect: (id) => (ed ? ed.view.nodeRect(id) : null),
+    socketPosition: (id, side, name) => (ed ? ed.view.socketPosition(id, side, name) : null),
+    /** Resolves once the canvas has drawn and the preview of the current graph arrived. */
+    ready: async () => {
+      for (;;) {
+        await new Promise((r) => requestAnimationFrame(() => setTimeout(r, 0)));
+        if (previewed() === engineText(graph()) && !preview.busy) return true;
+        await preview.settled();
+      }
+    },
+    selected: () => (ed ? ed.view.selectedIds() : []),
+    problems: () => (ed ? Object.fromEntries(ed.view.problems) : {}),
+    thumbnails: () => (ed ? ed.thumbnailsShown() : []),
+    previews,
+    undo: () => ed && ed.undo(),
+    redo: () => ed && ed.redo(),
+    fit: () => ed && ed.view.fit(),
+    drawMs: () => (ed ? ed.view.timedDraw() : null),
+    canvas: ed ? ed.view.canvas : null,
+  };
+}

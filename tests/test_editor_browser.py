@@ -349,3 +349,40 @@ def test_without_the_canvas_library_the_page_says_what_is_missing(url, page):
         assert errors == []
     finally:
         context.close()
+
+
+def test_an_edit_rebakes_only_the_thumbnails_downstream_of_it(page):
+    page.select_option("#example", "marble")  # veins -> sharp -> tint
+    page.wait_for_function(f"{ED}.nodeIds().includes('tint')")
+    page.wait_for_function(f"{ED}.thumbnails().length === 3", timeout=60_000)
+    baked: list[str] = []
+
+    def seen(request):
+        if request.url.endswith("/api/bake") and request.post_data:
+            node = json.loads(request.post_data).get("node")
+            if node:
+                baked.append(node)
+
+    page.on("request", seen)
+    try:
+        edits = (("tint", "interpolation", None, ["tint"]),
+                 ("veins", "frequency", "5.5", ["veins", "sharp", "tint"]))
+        for node, param, value, expect in edits:
+            baked.clear()
+            click_node(page, node)
+            row = f'.node[data-node="{node}"] .param[data-param="{param}"]'
+            if value is None:
+                options = page.locator(f"{row} select option").evaluate_all(
+                    "os => os.map(o => o.value)")
+                current = page.locator(f"{row} select").input_value()
+                page.select_option(f"{row} select", next(o for o in options if o != current))
+            else:
+                page.fill(f"{row} input[type=number]", value)
+                page.press(f"{row} input[type=number]", "Enter")
+            settle(page)
+            page.wait_for_function(f"{ED}.thumbnails().length === 3")
+            page.wait_for_timeout(800)  # the thumbnail pump polls every 300 ms
+            assert sorted(baked) == sorted(expect), (node, baked)
+    finally:
+        page.remove_listener("request", seen)
+    assert page.errors == []

@@ -386,3 +386,27 @@ def test_an_edit_rebakes_only_the_thumbnails_downstream_of_it(page):
     finally:
         page.remove_listener("request", seen)
     assert page.errors == []
+
+
+def test_unlink_and_move_are_undoable_steps(page):
+    page.select_option("#example", "marble")
+    page.wait_for_function(f"{ED}.nodeIds().includes('tint')")
+    settle(page)
+    start = graph(page)
+    assert start["nodes"]["sharp"]["inputs"] == {"value": "veins"}
+    box = page.locator("#graph-canvas").bounding_box()
+    # drag the link's end off sharp's input into empty canvas: unlinked
+    drag(page, socket(page, "sharp", "in", "value"), {"x": box["x"] + 40,
+                                                       "y": box["y"] + box["height"] - 40})
+    page.wait_for_function(f"!('value' in ({ED}.graph().nodes.sharp.inputs || {{}}))")
+    assert page.is_hidden("#node-search")  # dragging a link off is not an add
+    page.keyboard.press("Control+z")
+    assert graph(page) == start
+    r = page.evaluate(f"{ED}.nodeRect('tint')")
+    drag(page, {"x": r["x"] + 30, "y": r["y"] + 8}, {"x": r["x"] + 90, "y": r["y"] + 50})
+    assert graph(page)["ui"]["nodes"]["tint"] != start["ui"]["nodes"]["tint"]
+    page.keyboard.press("Control+z")
+    assert graph(page) == start
+    page.keyboard.press("Control+Shift+z")
+    assert graph(page)["ui"]["nodes"]["tint"] != start["ui"]["nodes"]["tint"]
+    assert page.errors == []

@@ -91,6 +91,9 @@ def test_pick_example_move_slider_preview_changes(page):
     box = slider.bounding_box()
     page.mouse.click(box["x"] + box["width"] * 0.8, box["y"] + box["height"] / 2)
     wait_preview_change(page, before_src)
+    # a preview during the press may be half size (docs/editor.md); ready() waits for the
+    # full-size one of the released value
+    page.evaluate("window.texgraphEditor.ready()")
     after = preview_pixels(page)
     assert after.shape == before.shape
     assert np.abs(after.astype(int) - before.astype(int)).mean() > 1.0

@@ -13,6 +13,7 @@ import { sceneJSON, wireScene } from "./scene.js";
 
 const $ = (sel) => document.querySelector(sel);
 const THUMB = 96;
+const INSPECT_ALL = 30; // with nothing selected, the inspector lists every node up to this many
 const TIME_MAX = 10;
 const LIBRARY = "@comfyorg/litegraph";
 
@@ -28,6 +29,7 @@ const state = {
   problems: { render: [], bake: [] },
   warnings: { render: [], bake: [] }, // the graph's: set values that have no effect
   previewed: null, // engineText of the graph the last preview answer was for
+  dragging: false, // a param slider is held: half-size previews, thumbnails wait
 };
 
 // ------------------------------------------------------------------ startup
@@ -51,6 +53,7 @@ async function init() {
       lib, host: $("#canvas-host"), registry: state.registry, channels: state.channels,
       bakeNode: (graph, id, size, time) => bakeNodeURL(graph, id, size, time),
       onChange: changed, onSelect: selected, notify: toast,
+      holdThumbs: () => state.dragging || preview.busy,
     });
   }
   window.texgraphEditor = contract({
@@ -128,10 +131,12 @@ function selected(ids) {
 /** The param controls of the selected nodes (of every node when none is selected). */
 function buildInspector() {
   const all = (state.graph && state.graph.nodes) || {};
-  const ids = state.selected.filter((id) => id in all);
-  const shown = ids.length ? Object.fromEntries(ids.map((id) => [id, all[id]])) : all;
+  const ids = state.selected.filter((id) => Object.hasOwn(all, id));
+  const many = !ids.length && Object.keys(all).length > INSPECT_ALL;
+  const shown = ids.length ? Object.fromEntries(ids.map((id) => [id, all[id]])) : many ? {} : all;
   buildNodes($("#nodes"), { nodes: shown }, state.registry, { onParam: setParam, onJump: jumpTo });
-  $("#inspector-scope").textContent = ids.length ? `selected: ${ids.join(", ")}` : "all nodes";
+  $("#inspector-scope").textContent = ids.length ? `selected: ${ids.join(", ")}`
+    : many ? "select nodes on the canvas to edit their params" : "all nodes";
   const rename = $("#rename");
   rename.hidden = ids.length !== 1;
   if (ids.length === 1) $("#rename-id").value = ids[0];
@@ -214,10 +219,13 @@ function previewSize() {
   return parseInt($("#size").value, 10) || 384;
 }
 
+/** While a slider is dragged the preview renders at half size (a quarter of the work), so
+ * it keeps up with the drag; the release renders it at full size. */
 async function renderPreview() {
   const graph = state.graph;
-  const text = engineText(graph);
-  const size = previewSize();
+  const dragging = state.dragging;
+  const text = dragging ? `drag:${engineText(graph)}` : engineText(graph);
+  const size = dragging ? Math.round(previewSize() / 2) : previewSize();
   const body = { graph, scene: sceneJSON(), width: size, height: size, time: state.time,
                  format: "json" };
   const frame = $("#preview-frame");
@@ -313,6 +321,14 @@ function wireControls() {
   $("#download").addEventListener("click", download);
   $("#upload").addEventListener("change", upload);
   $("#new").addEventListener("click", () => setGraph(emptyGraph(), "untitled"));
+  $("#nodes").addEventListener("pointerdown", (e) => {
+    if (e.target.matches('input[type="range"]')) state.dragging = true;
+  });
+  document.addEventListener("pointerup", () => {
+    if (!state.dragging) return;
+    state.dragging = false;
+    preview.request(); // the full-size render of where the drag ended
+  });
   if (state.editor) {
     const ed = state.editor;
     $("#add-node").addEventListener("click", () => {

@@ -215,9 +215,12 @@ export class CanvasView {
     ctx.font = "11px system-ui, sans-serif";
     ctx.textAlign = "left";
     let y = n.tgTop;
+    const detail = !this.canvas.low_quality; // text too small to read is not drawn
     n.tgLines.forEach((text, i) => {
-      ctx.fillStyle = i === 0 ? "#8fb7ff" : "#aab1bd";
-      ctx.fillText(text, 8, y + 10);
+      if (detail) {
+        ctx.fillStyle = i === 0 ? "#8fb7ff" : "#aab1bd";
+        ctx.fillText(text, 8, y + 10);
+      }
       y += LINE;
     });
     if (n.tgThumb) {
@@ -234,7 +237,7 @@ export class CanvasView {
       ctx.strokeRect(-1, -titleH - 1, w + 2, h + titleH + 2);
       ctx.fillStyle = ERROR;
       ctx.font = "11px system-ui, sans-serif";
-      msgs.slice(0, 3).forEach((m, i) => ctx.fillText(m.slice(0, 60), 0, h + 14 + i * LINE));
+      if (detail) msgs.slice(0, 3).forEach((m, i) => ctx.fillText(m.slice(0, 60), 0, h + 14 + i * LINE));
     }
     ctx.restore();
   }
@@ -339,13 +342,21 @@ export class CanvasView {
     return this.toPage(x, y);
   }
 
-  /** Ids of nodes whose box is at least partly on screen. */
+  /** Ids of nodes whose box is at least partly on screen (graph units: no DOM reads, so
+   * it is cheap to ask after every pan). */
   visibleIds() {
-    const r = this.element.getBoundingClientRect();
+    const ds = this.canvas.ds;
+    const dpr = window.devicePixelRatio || 1;
+    const x0 = -ds.offset[0];
+    const y0 = -ds.offset[1];
+    const x1 = x0 + this.element.width / dpr / ds.scale;
+    const y1 = y0 + this.element.height / dpr / ds.scale;
+    const titleH = this.lib.LiteGraph.NODE_TITLE_HEIGHT;
     const out = [];
-    for (const id of this.byId.keys()) {
-      const b = this.nodeRect(id);
-      if (b.x < r.right && b.x + b.width > r.left && b.y < r.bottom && b.y + b.height > r.top) out.push(id);
+    for (const [id, n] of this.byId) {
+      const bx = n.pos[0];
+      const by = n.pos[1] - titleH;
+      if (bx < x1 && bx + n.size[0] > x0 && by < y1 && by + n.size[1] + titleH > y0) out.push(id);
     }
     return out;
   }

@@ -7,11 +7,12 @@
 import { CanvasView, THUMB } from "./canvas.js";
 import {
   OUTPUTS_ID, emptyGraph, freshId, has, inputSockets, isObject, linkRefusal, links, normalise,
-  outputSockets, pasteSnippet, removeNodes, renameNode, snippet, uiNodes, upstreamKey, writePath,
+  feedsOf, outputSockets, pasteSnippet, removeNodes, renameNode, snippet, uiNodes, upstreamKey,
+  writePath,
 } from "./graphdoc.js";
 import { History } from "./history.js";
 import { layeredLayout } from "./layout.js";
-import { SearchBox, searchSpecs } from "./search.js";
+import { SearchBox } from "./search.js";
 
 const THUMB_JOBS = 2; // thumbnail bakes in flight at once
 const TYPING = new Set(["input", "textarea", "select"]);
@@ -24,8 +25,11 @@ export class Editor {
   /** `lib`: the litegraph module; `host`: the element holding the <canvas>; `registry`:
    * Map type -> spec; `channels`: channel declarations; `bakeNode(graph, ref, size, signal)`
    * resolves to a data: URL (the page's POST /api/bake); `onChange(doc, info)`;
-   * `onSelect(ids)`; `notify(text, kind)` shows a message. */
-  constructor({ lib, host, registry, channels, bakeNode, onChange, onSelect, notify }) {
+   * `onSelect(ids)`; `notify(text, kind)` shows a message; thumbnails wait while
+   * `holdThumbs()` is true (the preview comes first). */
+  constructor({ lib, host, registry, channels, bakeNode, onChange, onSelect, notify,
+                holdThumbs = () => false }) {
+    this.holdThumbs = holdThumbs;
     this.registry = registry;
     this.channels = channels;
     this.bakeNode = bakeNode;
@@ -59,7 +63,12 @@ export class Editor {
     document.addEventListener("keydown", (e) => this.key(e), true);
     document.addEventListener("copy", (e) => this.copy(e));
     document.addEventListener("paste", (e) => this.paste(e));
-    this.view.canvas.ds.onChanged = () => this.scheduleThumbs();
+    // litegraph reports view changes from inside every draw: look once the view settles
+    let viewTimer = null;
+    this.view.canvas.ds.onChanged = () => {
+      clearTimeout(viewTimer);
+      viewTimer = setTimeout(() => this.scheduleThumbs(), 120);
+    };
     setInterval(() => this.pumpThumbs(), 300);
   }
 
@@ -80,6 +89,8 @@ export class Editor {
     this.view.render(this.doc);
     this.view.fit();
     this.thumbKeys.clear();
+    this.thumbQueue.clear();
+    this.view.thumbs.clear();
     this.onChange(this.doc, { structural: true, loaded: true });
     this.scheduleThumbs();
   }
@@ -254,15 +265,12 @@ export class Editor {
                                                             title: `add a node ${what}`, link: info }), 0);
   }
 
+  /** The id of the node box under page point (x, y), if any. */
   nodeAt(x, y) {
-    return this.nodeIdsWithOutputs().find((id) => {
+    return [...this.view.byId.keys()].find((id) => {
       const r = this.view.nodeRect(id);
       return r && x >= r.x && x <= r.x + r.width && y >= r.y && y <= r.y + r.height;
     });
-  }
-
-  nodeIdsWithOutputs() {
-    return [...this.view.byId.keys()];
   }
 
   // ---------------------------------------------------------------- keyboard, clipboard
@@ -349,24 +357,27 @@ export class Editor {
 
   /** Which thumbnails are out of date: on-screen nodes whose upstream changed. */
   scheduleThumbs() {
+    const feeds = feedsOf(this.doc, this.registry);
     for (const id of this.view.visibleIds()) {
       const n = this.view.byId.get(id);
       if (!n || !n.tgThumb) continue;
-      if (this.thumbKeys.get(id) !== this.thumbKey(id)) this.thumbQueue.add(id);
+      if (this.thumbKeys.get(id) !== this.thumbKey(id, feeds)) this.thumbQueue.add(id);
     }
     this.pumpThumbs();
   }
 
-  thumbKey(id) {
-    return `${this.time}|${upstreamKey(this.doc, id, this.registry)}`;
+  thumbKey(id, feeds) {
+    return `${this.time}|${upstreamKey(this.doc, id, this.registry, feeds)}`;
   }
 
   pumpThumbs() {
+    if (this.holdThumbs()) return; // the periodic pump tries again
+    const feeds = this.thumbQueue.size ? feedsOf(this.doc, this.registry) : null;
     while (this.thumbBusy < THUMB_JOBS && this.thumbQueue.size) {
       const id = this.thumbQueue.values().next().value;
       this.thumbQueue.delete(id);
       if (!has(this.doc.nodes, id)) continue;
-      const key = this.thumbKey(id);
+      const key = this.thumbKey(id, feeds);
       if (this.thumbKeys.get(id) === key) continue;
       this.thumbBusy++;
       this.thumbKeys.set(id, key);
@@ -389,8 +400,6 @@ export class Editor {
   }
 
   thumbnailsShown() {
-    return [...this.view.thumbs].filter(([, img]) => img).map(([id]) => id);
+    return [...this.view.thumbs].filter(([id, img]) => img && has(this.doc.nodes, id)).map(([id]) => id);
   }
 }
-
-export { searchSpecs };

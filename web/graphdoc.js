@@ -151,17 +151,23 @@ export function links(graph, reg) {
   return out;
 }
 
-/** Ids of the nodes `id` reads from, directly or not (the ones a link into `id` depends on). */
-export function upstream(graph, id, reg) {
-  const seen = new Set();
+/** Map node id -> ids of the nodes it reads from (one pass over the links). */
+export function feedsOf(graph, reg) {
   const byNode = new Map();
   for (const l of links(graph, reg)) {
     if (!byNode.has(l.to)) byNode.set(l.to, []);
     byNode.get(l.to).push(l.from.node);
   }
+  return byNode;
+}
+
+/** Ids of the nodes `id` reads from, directly or not (the ones a link into `id` depends on).
+ * `feeds` (from feedsOf) saves re-reading the links when asking for many nodes. */
+export function upstream(graph, id, reg, feeds = feedsOf(graph, reg)) {
+  const seen = new Set();
   const stack = [id];
   while (stack.length) {
-    for (const src of byNode.get(stack.pop()) || []) {
+    for (const src of feeds.get(stack.pop()) || []) {
       if (!seen.has(src) && has(graph.nodes, src)) {
         seen.add(src);
         stack.push(src);
@@ -297,8 +303,8 @@ export function uiNodes(graph) {
 
 /** A stable text of what node `id`'s output depends on: its own data and its upstream
  * nodes' (sorted), so a thumbnail is re-baked only when something upstream changed. */
-export function upstreamKey(graph, id, reg) {
-  const ids = [id, ...[...upstream(graph, id, reg)].sort()];
+export function upstreamKey(graph, id, reg, feeds = feedsOf(graph, reg)) {
+  const ids = [id, ...[...upstream(graph, id, reg, feeds)].sort()];
   return JSON.stringify(ids.map((n) => [n, graph.nodes[n]]));
 }
 

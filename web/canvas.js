@@ -73,6 +73,7 @@ export class CanvasView {
     canvas.processContextMenu = () => {}; // litegraph's menus edit outside the document
     canvas.render_canvas_border = false;
     canvas.show_info = false;
+    canvas.render_shadows = false; // blurred shadows cost more than the rest of a frame in software raster
     canvas.low_quality_zoom_threshold = 0.35; // titles and socket names stay readable at fit-to-view
     canvas.default_connection_color_byType = { ...SOCKET_COLORS };
     canvas.default_connection_color_byTypeOff = { ...SOCKET_COLORS };

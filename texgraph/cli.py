@@ -1,4 +1,5 @@
-"""The ``texgraph`` command: bake, render, validate, examples, nodes, schema, warmup, serve.
+"""The ``texgraph`` command: bake, render, export, validate, examples, nodes, schema, warmup,
+serve.
 
 Exit codes (docs/cli.md): 0 success; 1 invalid input or failed work (a graph or scene that
 does not validate, an unreadable file, a node that fails to evaluate); 2 usage (unknown
@@ -148,6 +149,28 @@ def cmd_render(args, out: Output) -> int:
     return 0
 
 
+def cmd_export(args, out: Output) -> int:
+    from texgraph.export import SUFFIX, export
+    from texgraph.export.textures import file_stem
+
+    graph = _load_graph(args, out)
+    width, height = args.size
+    if width != height:
+        raise ValueError(f"export textures are square: give --size N, got {width}x{height}")
+    target = args.output or f"{file_stem(graph.name or 'material')}{SUFFIX[args.format]}"
+    tileable = {"auto": None, "yes": True, "no": False}[args.tileable]
+    report = export(graph, args.format, target, size=width, time=args.time,
+                    geometry=args.geometry, normal=args.normal, flavour=args.flavour,
+                    supersample=args.supersample, tileable=tileable,
+                    progress=None if out.as_json else lambda t: print(t, file=sys.stderr))
+    for f in report.get("files", []):
+        out.say(f"wrote {f}")
+    out.say(f"{args.format} export in {report['seconds']:.2f} s"
+            + (" (tileable)" if report["tileable"] else ""))
+    out.summary.update(export=report)
+    return 0
+
+
 def cmd_validate(args, out: Output) -> int:
     graph = _load_graph(args, out)
     for w in graph.warnings:
@@ -287,6 +310,24 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--fps", type=float, default=12.0)
     r.add_argument("-o", "--output", default="preview.png")
     r.set_defaults(fn=cmd_render)
+    x = sub.add_parser("export", parents=[common],
+                       help="export as glTF 2.0, MaterialX or a texture set (docs/export.md)")
+    _graph_args(x)
+    x.add_argument("--format", choices=("glb", "gltf", "mtlx", "textures"), default="glb")
+    x.add_argument("--size", type=_size, default=(1024, 1024), help="texture size N (1024)")
+    x.add_argument("--time", type=float, default=0.0, help="seconds (animated graphs)")
+    x.add_argument("--geometry", choices=("sphere", "plane", "cube", "torus"), default="sphere",
+                   help="the glTF mesh (the preview scene's shapes)")
+    x.add_argument("--normal", choices=("opengl", "directx"), default="opengl",
+                   help="texture sets: the normal map's green axis")
+    x.add_argument("--flavour", choices=("baked", "procedural"), default="baked",
+                   help="MaterialX: baked textures, or a nodegraph where nodes map")
+    x.add_argument("--tileable", choices=("auto", "yes", "no"), default="auto",
+                   help="wrap the normal map's differences (auto: the graph repeats in u, v)")
+    x.add_argument("--supersample", type=int, default=1, metavar="N")
+    x.add_argument("-o", "--output", help="output file (folder for textures); default from "
+                   "the graph's name")
+    x.set_defaults(fn=cmd_export)
     v = sub.add_parser("validate", parents=[common], help="check a graph file")
     _graph_args(v)
     v.set_defaults(fn=cmd_validate)

@@ -22,7 +22,7 @@ from texgraph import plugins
 
 from . import errors
 from .openapi import openapi_builder
-from .routers import bake, examples, health, nodes, render
+from .routers import bake, examples, export, health, nodes, render
 from .service import Service
 from .settings import Settings
 
@@ -63,7 +63,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "message, text}]}; see docs/service.md for the limits.")
     app.state.service = svc
     errors.install(app)
-    for module in (nodes, examples, bake, render, health):
+    for module in (nodes, examples, bake, render, export, health):
         app.include_router(module.router)
     app.openapi = openapi_builder(app)  # type: ignore[method-assign]
     if settings.web_dir.is_dir():

@@ -63,6 +63,23 @@ class RenderRequest(_Request):
                                                               "PNG plus stats")
 
 
+class ExportRequest(_Request):
+    """Export a graph as glTF 2.0, MaterialX or a texture set (docs/export.md)."""
+
+    graph: GraphBody
+    format: Literal["glb", "gltf", "mtlx", "textures"] = Field(
+        "glb", description="glb: the .glb body; gltf / mtlx / textures: a zip of the files")
+    size: Side = 1024
+    time: Time = 0.0
+    geometry: Literal["sphere", "plane", "cube", "torus"] = Field(
+        "sphere", description="the glTF mesh (the preview scene's shapes)")
+    normal: Literal["opengl", "directx"] = Field(
+        "opengl", description="texture sets: the normal map's green axis")
+    flavour: Literal["baked", "procedural"] = Field(
+        "baked", description="MaterialX: baked textures, or a nodegraph where nodes map")
+    tileable: bool | None = Field(None, description="null: detected from the graph")
+
+
 class ProblemModel(BaseModel):
     node: str | None = Field(description="node id, or null")
     field: str | None = Field(description="param / input / request field path, or null")

@@ -11,7 +11,7 @@ from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel, BeforeValidator
 from pydantic_core import PydanticUndefined
 
-from .models import BakeRequest, RenderRequest
+from .models import BakeRequest, ExportRequest, RenderRequest
 
 
 def _resolve_components(node: Any) -> Any:
@@ -33,6 +33,7 @@ def _component_schemas() -> dict[str, Any]:
 
     out: dict[str, Any] = {}
     models = [("BakeRequest", BakeRequest), ("RenderRequest", RenderRequest),
+              ("ExportRequest", ExportRequest),
               ("TexGraph", graph_model()), ("Scene", Scene)]
     for name, model in models:
         schema = model.model_json_schema(ref_template="#/components/schemas/{model}")

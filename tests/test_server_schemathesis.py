@@ -42,7 +42,7 @@ CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
 
 def small(case) -> None:
     if isinstance(case.body, dict):
-        for key in ("width", "height"):
+        for key in ("width", "height", "size"):
             v = case.body.get(key, 256)
             if type(v) is int and 1 <= v <= 16384:
                 case.body[key] = 1 + v % 16

@@ -5,6 +5,7 @@
 import { getJSON, postJSON, debounce } from "./api.js";
 import { buildNodes, failingConditions, showProblems } from "./controls.js";
 import { contract } from "./contract.js";
+import { wireExport } from "./exportmenu.js";
 import { OUTPUTS_ID, emptyGraph, formatJSON } from "./graphdoc.js";
 import {
   Pump, bakeNodeURL, channelFigures, engineText, problemsOf, statsHTML,
@@ -321,6 +322,7 @@ function wireControls() {
   $("#download").addEventListener("click", download);
   $("#upload").addEventListener("change", upload);
   $("#new").addEventListener("click", () => setGraph(emptyGraph(), "untitled"));
+  wireExport(() => state.graph, () => state.time);
   $("#nodes").addEventListener("pointerdown", (e) => {
     if (e.target.matches('input[type="range"]')) state.dragging = true;
   });

@@ -29,6 +29,10 @@ FLAVOURS = ("baked", "procedural")
 SUFFIX = {"glb": ".glb", "gltf": ".gltf", "mtlx": ".mtlx", "textures": ""}
 
 
+class MissingDependency(ValueError):
+    """An export format whose optional package is not installed (texgraph[export])."""
+
+
 def _writer(module: str, name: str, package: str, what: str):
     """``module.name``, or a clear error when the optional package it needs is missing."""
     import importlib
@@ -37,7 +41,7 @@ def _writer(module: str, name: str, package: str, what: str):
         return getattr(importlib.import_module(f"{__name__}.{module}"), name)
     except ModuleNotFoundError as e:
         if e.name and e.name.split(".")[0] == package:
-            raise ValueError(f"{what} export needs the {package} package: "
+            raise MissingDependency(f"{what} export needs the {package} package: "
                              "pip install 'texgraph[export]'") from None
         raise
 

@@ -410,3 +410,24 @@ def test_unlink_and_move_are_undoable_steps(page):
     page.keyboard.press("Control+Shift+z")
     assert graph(page)["ui"]["nodes"]["tint"] != start["ui"]["nodes"]["tint"]
     assert page.errors == []
+
+
+def test_export_menu_downloads_the_export(page, tmp_path):
+    import zipfile
+
+    page.select_option("#example", "marble")
+    page.wait_for_function(f"{ED}.nodeIds().includes('tint')")
+    page.click("#export-menu summary")
+    page.select_option("#export-format", "textures")
+    assert page.is_hidden("#export-geometry") and page.is_visible("#export-normal")
+    page.select_option("#export-size", "256")
+    with page.expect_download() as dl:
+        page.click("#export-run")
+    assert dl.value.suggested_filename == "marble-textures.zip"
+    path = tmp_path / "set.zip"
+    dl.value.save_as(path)
+    assert "marble/marble_basecolor.png" in zipfile.ZipFile(path).namelist()
+    page.wait_for_function("document.querySelector('#export-status').textContent"
+                           ".startsWith('exported')")
+    page.click("#export-menu summary")  # close the menu
+    assert page.errors == []

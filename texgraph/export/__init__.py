@@ -102,7 +102,8 @@ def export(graph, fmt: str, out, *, size: int = 1024, time: float = 0.0,
     if fmt == "mtlx":
         write_mtlx = _writer("mtlx", "write_mtlx", "MaterialX", "MaterialX")
         say(f"writing MaterialX ({flavour}) at {size}x{size}")
-        report.update(write_mtlx(g, out, size=int(size), time=float(time), flavour=flavour))
+        report.update(write_mtlx(g, out, size=int(size), time=float(time), flavour=flavour,
+                                 tileable=bool(tileable)))
     else:
         say(f"baking {size}x{size} maps")
         maps = pbr_maps(g, int(size), time, tileable=bool(tileable), supersample=supersample)

@@ -96,6 +96,17 @@ def texture_png(maps: PbrMaps, channel: str, normal: str = "opengl") -> tuple[by
     raise ValueError(f"unknown texture channel {channel!r}; one of {', '.join(CHANNELS)}")
 
 
+def gltf_specular_png(maps: PbrMaps) -> bytes:
+    """KHR_materials_specular's texture pair as one RGBA PNG: RGB the specular colour
+    ks / max(ks) (sRGB, specularColorTexture), A the strength max(ks) (linear,
+    specularTexture). Then F0 = 0.04 ks as before, and f90 = max(ks), so ks = 0 reflects
+    nothing at grazing angles either (with strength 1 it would keep f90 = 1)."""
+    ks = maps.specular_color.astype(np.float64)
+    strength = ks.max(axis=-1)
+    colour = np.where(strength[..., None] > 0.0, ks / np.maximum(strength[..., None], 1e-12), 1.0)
+    return encode_png(np.concatenate([colour, strength[..., None]], axis=-1), 8, True)
+
+
 def set_channels(maps: PbrMaps, complete: bool = False) -> list[str]:
     """The channels a set holds: all with ``complete``, else without the maps that carry
     nothing (no normal or height set, emission black everywhere, opacity 1 everywhere)."""

@@ -3,15 +3,17 @@
 # `texgraph warmup`, which compiles every numba kernel into the on-disk cache (about a minute
 # on 2 cores the first time; a few seconds to check a warm cache afterwards). Both also install
 # the web editor's canvas library with npm (`npm ci` in web/, from web/package-lock.json) into
-# the git-ignored web/node_modules; that needs Debian's npm, installed when missing.
+# the git-ignored web/node_modules; that needs Debian's npm, installed when missing. `make test`
+# also installs the export tests' glTF validator and three.js (`npm ci` in tests/node).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 WEB_STAMP := web/node_modules/.installed-stamp
+TEST_NODE_STAMP := tests/node/node_modules/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: run test warm bench figures docs lint chromium web-deps clean
+.PHONY: run test warm bench figures docs lint chromium web-deps test-node-deps clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -40,6 +42,19 @@ $(WEB_STAMP): web/package.json web/package-lock.json
 	cd web && npm ci --ignore-scripts --no-audit --no-fund
 	@touch $(WEB_STAMP)
 
+# The export tests' JavaScript tools, gltf-validator and three, pinned in tests/node/package.json
+# and tests/node/package-lock.json, into tests/node/node_modules (never committed).
+test-node-deps: $(TEST_NODE_STAMP)
+
+$(TEST_NODE_STAMP): tests/node/package.json tests/node/package-lock.json
+	@command -v npm >/dev/null 2>&1 || { \
+	  echo "installing Debian's npm for the export tests' glTF validator and three.js"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq npm nodejs) \
+	  >/dev/null 2>&1 || { echo "npm is missing: install Debian's npm" \
+	  "(apt-get install npm), then run make again"; exit 1; }; }
+	cd tests/node && npm ci --ignore-scripts --no-audit --no-fund
+	@touch $(TEST_NODE_STAMP)
+
 # Compile (first time) or load-check every kernel, so no request or test pays for compiling.
 warm: $(STAMP)
 	$(VENV)/bin/texgraph warmup
@@ -47,7 +62,7 @@ warm: $(STAMP)
 run: warm web-deps
 	$(VENV)/bin/texgraph serve --host 127.0.0.1 --port 8000
 
-test: $(STAMP) lint chromium web-deps warm
+test: $(STAMP) lint chromium web-deps test-node-deps warm
 	$(PY) -m pytest -n 2 --dist loadgroup $(PYTEST_ARGS)
 
 # accuracy.py also runs (and prints) bench/noise.py, bench/sampling.py and bench/startup.py.
@@ -68,4 +83,4 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 clean:
-	rm -rf $(VENV) out .pytest_cache web/node_modules
+	rm -rf $(VENV) out .pytest_cache web/node_modules tests/node/node_modules

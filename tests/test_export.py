@@ -161,3 +161,16 @@ def test_api_export_zip_and_refusals():
         r = client.post("/api/export", json=body)
         assert r.status_code == 422, body
         assert field in json.dumps(r.json()["problems"])
+
+
+def test_a_tileable_graph_exports_repeating_textures(tmp_path):
+    import pygltflib
+
+    periodic = graph({"height": "n"}, {"n": {"type": "fbm", "params": {"scale": 4, "period": 4}}})
+    plain = graph({"height": "n"}, {"n": {"type": "fbm", "params": {"scale": 4}}})
+    for g, tiled, wrap in ((periodic, True, pygltflib.REPEAT),
+                           (plain, False, pygltflib.CLAMP_TO_EDGE)):
+        report = export(g, "glb", tmp_path / "m.glb", size=16)
+        assert report["tileable"] is tiled
+        sampler = pygltflib.GLTF2().load_binary(str(tmp_path / "m.glb")).samplers[0]
+        assert (sampler.wrapS, sampler.wrapT) == (wrap, wrap)

@@ -116,6 +116,7 @@ class PbrMaps:
     height_map: np.ndarray | None   # (H, W) the bump height, surface units; None: unset
     alpha_mode: str = "OPAQUE"
     set_channels: tuple[str, ...] = ()  # the channels the graph sets
+    tileable: bool = False  # the graph repeats in u and v (export.tiles): textures tile
     extras: dict = field(default_factory=dict)
 
     def constant(self, name: str, tol: float = 0.0):
@@ -157,7 +158,8 @@ def pbr_maps(graph, size: int | tuple[int, int], time: float = 0.0, *, bump_stre
         emission=np.maximum(img["emission"], 0.0).astype(np.float32),
         opacity=opacity, shininess=n, normal=normal,
         height_map=img["height"].astype(np.float32) if bumps else None,
-        alpha_mode=alpha_mode(opacity), set_channels=tuple(c for c in CHANNELS if c in g.outputs))
+        alpha_mode=alpha_mode(opacity), set_channels=tuple(c for c in CHANNELS if c in g.outputs),
+        tileable=bool(tileable))
     maps.extras = {"texgraph": {
         "graph": maps.name, "time": float(time), "size": [w, h],
         "mapping": "roughness = (2 / (n + 2)) ** 0.25, metallic = 0, ks -> KHR_materials_specular",

@@ -4,7 +4,8 @@
 # on 2 cores the first time; a few seconds to check a warm cache afterwards). Both also install
 # the web editor's canvas library with npm (`npm ci` in web/, from web/package-lock.json) into
 # the git-ignored web/node_modules; that needs Debian's npm, installed when missing. `make test`
-# also installs the export tests' glTF validator and three.js (`npm ci` in tests/node).
+# also installs the tests' JavaScript tools: the glTF validator, three.js and the MikkTSpace
+# reference (`npm ci` in tests/node).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -42,7 +43,7 @@ $(WEB_STAMP): web/package.json web/package-lock.json
 	cd web && npm ci --ignore-scripts --no-audit --no-fund
 	@touch $(WEB_STAMP)
 
-# The export tests' JavaScript tools, gltf-validator and three, pinned in tests/node/package.json
+# The tests' JavaScript tools, gltf-validator, three and mikktspace, pinned in tests/node/package.json
 # and tests/node/package-lock.json, into tests/node/node_modules (never committed).
 test-node-deps: $(TEST_NODE_STAMP)
 

@@ -81,8 +81,10 @@ def test_wheel_holds_every_module_the_examples_and_the_page(installed):
     for pkg in ("texgraph", "server"):
         for path in (ROOT / pkg).rglob("*.py"):
             assert path.relative_to(ROOT).as_posix() in names, path
-    for path in (ROOT / "examples").iterdir():
-        assert f"texgraph/examples/{path.name}" in names, path
+    for path in (ROOT / "examples").rglob("*"):  # the graphs and the bundled meshes
+        if path.is_file():
+            assert f"texgraph/examples/{path.relative_to(ROOT / 'examples').as_posix()}" \
+                in names, path
     for path in (ROOT / "web").iterdir():
         if path.is_file() and path.suffix in PAGE_SUFFIXES:
             assert f"texgraph/web/{path.name}" in names, path

@@ -5,9 +5,13 @@ arrays (what an engine cache hit costs at most), per stage, plus the same shadin
 + sRGB encoding written in plain numpy (the peer, same inputs, same run) and the ratio.
 Part 2: every example graph (or the given ones) warm, after a one-parameter graph edit, and
 after a light-only scene edit.
+Part 3 (meshes): primary visibility of uv-sphere meshes (100k, 1M triangles) at 512 x 512
+rays, the numba BVH against Embree (embreex, when installed): build and cast times; a 100k
+mesh against the analytic sphere (warm marble, light-only edit, camera edit with a constant
+material); a 1M mesh written as .glb, then loaded, its BVH built and the first preview.
 
-    python bench/render.py [graph.json ...]   (default: examples/*.json; TEXGRAPH_THREADS
-                                               bounds the kernel threads)
+    python bench/render.py [--meshes] [graph.json ...]   (default: examples/*.json;
+        --meshes: part 3 only; TEXGRAPH_THREADS bounds the kernel threads)
 """
 
 from __future__ import annotations
@@ -204,6 +208,166 @@ def part2(paths: list[str]):
         _bench_example(path)
 
 
+def sphere_mesh(nu: int, nv: int):
+    """MeshData of the unit sphere on the lat-long grid (u = i / nu, v = j / nv): the sphere's
+    uv, p = normal, analytic tangents; 2 nu (nv - 1) triangles."""
+    import hashlib
+
+    from texgraph.renderer.meshdata import MeshData
+
+    u, v = np.meshgrid(np.arange(nu + 1) / nu, np.arange(nv + 1) / nv)
+    phi, theta = 2 * np.pi * (u - 0.5), np.pi * (1 - v)
+    p = np.stack([np.sin(theta) * np.sin(phi), np.cos(theta), np.sin(theta) * np.cos(phi)],
+                 -1).reshape(-1, 3)
+    idx = np.arange(p.shape[0]).reshape(nv + 1, nu + 1)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]
+    faces = np.concatenate([np.stack([a, b, c], -1)[1:].reshape(-1, 3),
+                            np.stack([a, c, d], -1)[:-1].reshape(-1, 3)]).astype(np.int32)
+    tan = np.stack([np.cos(phi), 0 * phi, -np.sin(phi), 1 + 0 * phi], -1).reshape(-1, 4)
+    uv = np.stack([u, v], -1).reshape(-1, 2)
+    digest = hashlib.sha256(f"bench-sphere-{nu}x{nv}".encode()).hexdigest()
+    return MeshData(f"sphere {nu}x{nv}", digest, p, faces, uv, p.copy(), tan)
+
+
+def _paired_stats(fa, fb, runs=2 * RUNS + 1):
+    """Median stage times of fa and fb run alternately (load from other processes hits both
+    alike)."""
+    fa(), fb()
+    rows = [(fa(), fb()) for _ in range(runs)]
+    return tuple({s: statistics.median(r[k][s] for r in rows) for s in STAGES} for k in (0, 1))
+
+
+def _best(fn, runs=RUNS):
+    fn()
+    return statistics.median(_timed(fn) for _ in range(runs))
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _visibility(md, rays, show=True):
+    """Build + cast times of the numba BVH and of Embree (both warmed up on a tiny mesh)."""
+    from texgraph.kernels.bvh import build_bvh
+
+    if show:
+        _visibility(sphere_mesh(8, 4), (rays[0], rays[1][:64]), show=False)
+    ro, rd = rays
+    m = rd.shape[0]
+    t0 = time.perf_counter()
+    bvh = build_bvh(md.positions, md.faces)
+    build = time.perf_counter() - t0
+    out = np.empty(m), np.empty(m, np.int32), np.empty(m), np.empty(m)
+    cast = _best(lambda: bvh.cast(ro, rd, *out))
+    if show:
+        print(f"{md.n_triangles:>9} {'numba BVH':<14} {build * 1e3:10.1f} {cast * 1e3:10.1f}")
+    try:
+        from embreex import mesh_construction, rtcore_scene
+    except ImportError:
+        if show:
+            print(f"{'':>9} {'embreex':<14} not installed")
+        return
+    o32 = np.ascontiguousarray(np.broadcast_to(ro, rd.shape), np.float32)
+    d32 = np.ascontiguousarray(rd / np.linalg.norm(rd, axis=1, keepdims=True), np.float32)
+    t0 = time.perf_counter()
+    scene = rtcore_scene.EmbreeScene()
+    mesh_construction.TriangleMesh(scene=scene, vertices=md.positions.astype(np.float32),
+                                   indices=md.faces)
+    scene.run(o32[:1], d32[:1])  # commits the scene: Embree builds its BVH here
+    build = time.perf_counter() - t0
+    cast = _best(lambda: scene.run(o32, d32))
+    from concurrent.futures import ThreadPoolExecutor
+
+    from texgraph.kernels.parallel import threads
+
+    n = threads()
+    cuts = np.linspace(0, m, n + 1).astype(int)
+    parts = [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    with ThreadPoolExecutor(n) as pool:  # embreex releases the GIL while it casts
+        split = _best(lambda: list(pool.map(lambda sl: scene.run(o32[sl], d32[sl]), parts)))
+    if show:
+        print(f"{'':>9} {'Embree (ids)':<14} {build * 1e3:10.1f} {cast * 1e3:10.1f} "
+              f"{split * 1e3:10.1f} ({n} threads)")
+
+
+def part3():
+    import tempfile
+
+    from texgraph.renderer import meshpass
+    from texgraph.renderer.camera import setup_camera
+    from texgraph.renderer.scene import Mesh
+
+    scene = load_scene(None)
+    rays = setup_camera(scene.camera, scene.geometry, SIZE, SIZE).rays(SIZE, SIZE)
+    meshes = {n: sphere_mesh(*grid) for n, grid in (("100k", (316, 159)), ("1M", (1000, 500)))}
+    print(f"\nmesh primary visibility, {SIZE}x{SIZE} rays (median of {RUNS} casts)")
+    print(f"{'triangles':>9} {'method':<14} {'build ms':>10} {'cast ms':>10} (split)")
+    for md in meshes.values():
+        _visibility(md, rays)
+
+    marble = load(ROOT / "examples" / "marble.json")
+    const = load({"texgraph": 1, "nodes": {}, "outputs": {"diffuse": [0.7, 0.5, 0.3]}})
+    k = [0]
+
+    def cases(geometry):
+        base = scene.model_copy(update={"geometry": geometry})
+
+        def warm():
+            return render(marble, base, SIZE, SIZE, output="srgb8", return_stats=True)[1].times
+
+        def light_edit():
+            k[0] += 1
+            lights = [li.model_copy(update={"intensity": (1.0 + 1e-3 * k[0],) * 3})
+                      if li.type == "directional" else li for li in base.lights]
+            s = base.model_copy(update={"lights": lights})
+            return render(marble, s, SIZE, SIZE, output="srgb8", return_stats=True)[1].times
+
+        def camera_edit():
+            k[0] += 1
+            cam = base.camera.model_copy(update={"position": (0.0, 1e-4 * k[0], 4.9)})
+            s = base.model_copy(update={"camera": cam})
+            return render(const, s, SIZE, SIZE, output="srgb8", return_stats=True)[1].times
+
+        return {"warm": warm, "light-only edit": light_edit, "camera edit": camera_edit}
+
+    sphere_cases = cases(scene.geometry)
+    mesh_cases = cases(meshpass.with_mesh(Mesh(source="bench:100k"), meshes["100k"]))
+    _header(f"mesh (100k triangles) vs analytic sphere, {SIZE}x{SIZE}, srgb8 (runs "
+            "interleaved)")
+    for name in sphere_cases:
+        a, b = _paired_stats(sphere_cases[name], mesh_cases[name])
+        _row(f"sphere: {name}", a)
+        _row(f"mesh 100k: {name}", b, f"x{b['total'] / a['total']:.2f}")
+
+    from texgraph.renderer import mesh as mesh_io
+
+    md = meshes["1M"]
+    import trimesh
+
+    with tempfile.TemporaryDirectory() as folder:
+        trimesh.Trimesh(md.positions, md.faces, vertex_normals=md.normals, process=False,
+                        visual=trimesh.visual.TextureVisuals(uv=md.uv)).export(
+                            str(Path(folder) / "sphere.glb"))
+        mesh_io.clear_cache()
+        meshpass._ACCEL.clear()
+        geometry = load_scene({"geometry": {"type": "mesh", "source": "sphere.glb"}},
+                              base_dir=folder).geometry
+        t0 = time.perf_counter()
+        loaded = meshpass.mesh_data(geometry)
+        t1 = time.perf_counter()
+        meshpass.accel(loaded)
+        t2 = time.perf_counter()
+        _, st = render(marble, scene.model_copy(update={"geometry": geometry}), SIZE, SIZE,
+                       output="srgb8", return_stats=True)
+        t3 = time.perf_counter()
+    print(f"\n1M-triangle .glb ({loaded.n_triangles} triangles, tangents: "
+          f"{loaded.tangent_source}): load {(t1 - t0) * 1e3:.0f} ms, BVH build "
+          f"{(t2 - t1) * 1e3:.0f} ms, first preview {(t3 - t2) * 1e3:.0f} ms (geometry "
+          f"{st.times['geometry'] * 1e3:.0f} ms); load + build {(t2 - t0) * 1e3:.0f} ms")
+
+
 if __name__ == "__main__":
     import os
 
@@ -211,5 +375,8 @@ if __name__ == "__main__":
 
     print(f"threads: {threads()} (TEXGRAPH_THREADS={os.environ.get('TEXGRAPH_THREADS')}), "
           f"median of {RUNS} runs")
-    part1()
-    part2(sys.argv[1:])
+    args = [a for a in sys.argv[1:] if a != "--meshes"]
+    if "--meshes" not in sys.argv[1:]:
+        part1()
+        part2(args)
+    part3()

@@ -142,3 +142,22 @@ def test_render_an_example_by_name_from_anywhere(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # no checkout-relative path is involved
     assert main(["render", "--example", "marble", "--size", "24", "-o", "m.png"]) == 0
     assert Image.open(tmp_path / "m.png").size == (24, 24)
+
+
+def test_render_on_a_mesh_and_a_bad_mesh_named(tmp_path, capsys):
+    from PIL import Image
+
+    from texgraph.cli import main
+
+    out = tmp_path / "cube.png"
+    assert main(["render", "--example", "marble", "--mesh",
+                 str(ROOT / "examples" / "meshes" / "rounded_cube.obj"), "--size", "64",
+                 "-o", str(out)]) == 0
+    alpha = np.asarray(Image.open(out))[..., 3]
+    assert 0.2 < (alpha > 0).mean() < 0.9  # the cube covers part of the frame
+    bad = tmp_path / "empty.obj"
+    bad.write_bytes(b"")
+    capsys.readouterr()
+    assert main(["render", "--example", "marble", "--mesh", str(bad), "-o",
+                 str(tmp_path / "x.png")]) == 1
+    assert "empty.obj" in capsys.readouterr().err

@@ -111,6 +111,14 @@ def _scene(args):
     scene = load_scene(Path(args.scene) if args.scene else None)
     if args.model:
         scene = scene.model_copy(update={"model": args.model})
+    if getattr(args, "mesh", None):  # the scene's camera and lights on the user's mesh
+        from texgraph.renderer.scene import validate_scene
+
+        mesh = Path(args.mesh).resolve()
+        data = scene.model_dump(mode="json", exclude_none=True)
+        data["geometry"] = {"type": "mesh", "source": mesh.name}
+        scene = validate_scene(data, scene.base_dir)
+        scene.geometry._base_dir = str(mesh.parent)  # the mesh file's folder is its root
     return scene
 
 
@@ -302,6 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="render a Phong preview (PNG, or GIF/APNG with --frames)")
     _graph_args(r)
     r.add_argument("--scene", help="a scene JSON file (default: a lit sphere)")
+    r.add_argument("--mesh", help="preview on this OBJ / glTF / PLY mesh (docs/scene.md)")
     r.add_argument("--size", type=_size, default=(512, 512))
     r.add_argument("--time", type=float, default=0.0)
     r.add_argument("--model", choices=("phong", "blinn-phong"))

@@ -22,6 +22,7 @@ writes cache files atomically, so concurrent writers are safe).
 
 from __future__ import annotations
 
+import base64
 import functools
 import os
 import time
@@ -158,7 +159,15 @@ def scene_jobs(images: list[str] | None = None) -> list[Job]:
                         {"environment": env}))
     jobs.append(Job("render supersampled", material, True, None, supersample=2))
     jobs.append(Job("render normal map", bumpless, True, {"bump_step": 0.01}))
+    jobs.append(Job("render mesh", material, True, {"geometry": {"type": "mesh",
+                                                                 "source": _QUAD_OBJ}}))
     return jobs
+
+
+# A two-triangle quad with uv and normals: the mesh path's kernels (BVH build and traversal)
+_QUAD_OBJ = "data:model/obj;base64," + base64.b64encode(
+    b"v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
+    b"f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n").decode("ascii")
 
 
 def _cross_uri() -> str:

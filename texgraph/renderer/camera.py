@@ -39,9 +39,14 @@ def rotation_matrix(deg) -> np.ndarray:
 
 
 def frame_box(geometry) -> np.ndarray:
-    """World-space half extents (hx, hy, hz) of an axis-aligned box around the geometry."""
+    """World-space half extents (hx, hy, hz) of an axis-aligned box around the geometry (a
+    mesh: the cube around its bounding sphere, radius 1 when normalized, as the sphere)."""
     if geometry.type == "sphere":
         return np.ones(3)
+    if geometry.type == "mesh":  # its bounding sphere about the origin (any rotation)
+        from texgraph.renderer.meshpass import bounding_radius
+
+        return np.full(3, bounding_radius(geometry))
     if isinstance(geometry, Plane):
         half = np.array([1.0, 1.0, 0.0])
     elif isinstance(geometry, Cube):

@@ -8,13 +8,19 @@ the hit's tangent plane (pbrt's method), giving dp per pixel step and, through t
 duv per pixel step. At the sphere poles |dp/du| -> 0: T stays the analytic unit vector
 (cos phi, 0, -sin phi) and du is clamped, so nothing is infinite there.
 
+Meshes (``mesh``, texgraph/renderer/meshpass.py): a BVH cast, then one kernel per covered
+ray for p, uv, the interpolated normal, the tangent frame and the footprints, which are the
+same ray differentials on the hit triangle's plane, mapped to uv by the triangle's inverse
+uv Jacobian (the analytic shapes' dp . T / |dp/du| holds only for orthogonal maps).
+
 With ``supersample`` n > 1 the pass holds every covered sub-sample ray instead (n x n
 stratified-jittered rays per pixel, pixel-major, see camera.py); ``pix2pt`` then maps each of
 the W H n^2 rays to its point and the footprints are those of one sub-pixel step.
 
-The pass depends only on (geometry shape, camera, width, height, supersample); it is kept in a
-small LRU so a light or material edit re-renders without geometry work, and its context
-``key`` is derived from that description (no array hashing), so the engine cache hits too.
+The pass depends only on (geometry shape, camera, width, height, supersample; for a mesh its
+content digest, not its source text); it is kept in a small LRU so a light or material edit
+re-renders without geometry work, and its context ``key`` is derived from that description
+(no array hashing), so the engine cache hits too.
 """
 
 from __future__ import annotations
@@ -29,9 +35,10 @@ import numpy as np
 
 from texgraph.core.context import EvalContext
 from texgraph.kernels.parallel import run
+from texgraph.renderer import meshpass
 from texgraph.renderer.camera import CameraSetup, rotation_matrix, setup_camera
 from texgraph.renderer.raycast import CASTERS
-from texgraph.renderer.scene import SphereGrid, Torus
+from texgraph.renderer.scene import Mesh, SphereGrid, Torus
 
 MAX_DUV = 0.5  # a footprint wider than half the texture covers all of it anyway
 MAX_DP = 4.0  # object-space footprint clamp (grazing rays hit the tangent plane far away)
@@ -108,8 +115,12 @@ class GeometryPass:
 
 
 def geometry_key(geometry, camera, width: int, height: int, supersample: int = 1) -> str:
-    """Deterministic name of a geometry pass (sphere_grid overrides do not change it)."""
-    shape = geometry.model_dump(mode="json", exclude={"cells"})
+    """Deterministic name of a geometry pass (sphere_grid overrides do not change it; a mesh
+    is named by its content digest and load options, not by its source text)."""
+    if isinstance(geometry, Mesh):
+        shape = meshpass.mesh_key(geometry)
+    else:
+        shape = geometry.model_dump(mode="json", exclude={"cells"})
     desc = {"v": 1, "geometry": shape, "camera": camera.model_dump(mode="json"),
             "size": [width, height]}
     if supersample != 1:
@@ -211,6 +222,11 @@ def build_pass(geometry, camera, width: int, height: int, supersample: int = 1,
     rt = rot.T
     ro, rd = np.ascontiguousarray(_apply(rt, ro_w)), np.ascontiguousarray(_apply(rt, rd_w))
     m = width * height * ss * ss
+    if key is None:
+        key = geometry_key(geometry, camera, width, height, ss)
+    diffs = [rt @ v for v in cs.differentials(width, height, ss)]
+    if isinstance(geometry, Mesh):
+        return _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key)
     prm = np.zeros(3)
     centres = np.zeros((1, 3))
     if isinstance(geometry, Torus):
@@ -227,38 +243,65 @@ def build_pass(geometry, camera, width: int, height: int, supersample: int = 1,
     o = ro[pix] if ro.shape[0] > 1 else np.broadcast_to(ro, (len(pix), 3))
     d = rd[pix] if rd.shape[0] > 1 else np.broadcast_to(rd, (len(pix), 3))
     dn = d / np.linalg.norm(d, axis=1, keepdims=True)
-    hit = o + t[pix, None] * dn
     pr = prim[pix]
-    q, uv, nrm, tu, tv, lu, lv = _surface(geometry, hit, pr, centres)
+    q, uv, nrm, tu, tv, lu, lv = _surface(geometry, o + t[pix, None] * dn, pr, centres)
     p_grid = q + centres[pr] if isinstance(geometry, SphereGrid) else q
-
-    do_x, dd_x, do_y, dd_y = (rt @ v for v in cs.differentials(width, height, ss))
-    dpx = _footprint(p_grid, nrm, o, d, do_x, dd_x)
-    dpy = _footprint(p_grid, nrm, o, d, do_y, dd_y)
     inv_u, inv_v = 1.0 / np.maximum(lu, 1e-12), 1.0 / np.maximum(lv, 1e-12)
 
     def duv(dp):
-        return np.clip(np.stack([_dot(dp, tu) * inv_u, _dot(dp, tv) * inv_v], axis=1),
-                       -MAX_DUV, MAX_DUV).astype(np.float32)
+        return np.stack([_dot(dp, tu) * inv_u, _dot(dp, tv) * inv_v], axis=1)
 
-    f32 = np.float32
-    dp_width = np.maximum(np.linalg.norm(dpx, axis=1), np.linalg.norm(dpy, axis=1)).astype(f32)
-    if key is None:
-        key = geometry_key(geometry, camera, width, height, ss)
-    ctx = EvalContext(np.ascontiguousarray(uv), np.ascontiguousarray(q), duv(dpx), duv(dpy),
-                      dp_width, np.ascontiguousarray(lu[:, None] * tu, f32),
-                      np.ascontiguousarray(lv[:, None] * tv, f32), 0.0,
-                      (height, width) if len(pix) == m and ss == 1 else None, key)
     side = np.where(inside[pix] == 1, -1.0, 1.0)
+    return _assemble(key, width, height, cs, ss, rot, m, pix, diffs, o, d, dn, q, p_grid, uv,
+                     nrm, side, tu, tv, lu, lv, duv, pr)
+
+
+def _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key) -> GeometryPass:
+    """A mesh's pass: BVH cast, then meshpass.surface (one kernel: frames, and footprints as
+    _footprint computes them, on the hit triangle's plane, through its inverse uv Jacobian)."""
+    md = meshpass.mesh_data(geometry)
+    t, tri, b1, b2 = meshpass.cast(md, ro, rd, m)
+    pix = np.flatnonzero(t > 0.0)
+    sf = meshpass.surface(md, pix, tri, b1, b2, ro, rd, diffs, MAX_DP, MAX_DUV)
+    return _pack(key, width, height, cs, ss, rot, m, pix, sf.uv, sf.p, sf.duv_dx, sf.duv_dy,
+                 sf.dp_width, sf.dpdu, sf.dpdv, sf.normal, sf.side, sf.tangent, sf.bitangent,
+                 sf.view, sf.p, sf.len_u, sf.len_v, tri[pix])
+
+
+def _assemble(key, width, height, cs, ss, rot, m, pix, diffs, o, d, dn, q, p, uv, nrm, side,
+              tu, tv, lu, lv, duv, prim) -> GeometryPass:
+    """Footprints (ray differentials on the tangent plane (p, nrm), clamped) and the pass.
+    q: the context's p; p: the point in the frame the rays are in; duv(dp) -> (N, 2)."""
+    do_x, dd_x, do_y, dd_y = diffs
+    dpx = _footprint(p, nrm, o, d, do_x, dd_x)
+    dpy = _footprint(p, nrm, o, d, do_y, dd_y)
+    f32 = np.float32
+
+    def clamp(dp):
+        return np.clip(duv(dp), -MAX_DUV, MAX_DUV).astype(f32)
+
+    dp_width = np.maximum(np.linalg.norm(dpx, axis=1), np.linalg.norm(dpy, axis=1)).astype(f32)
+    return _pack(key, width, height, cs, ss, rot, m, pix, uv, q, clamp(dpx), clamp(dpy),
+                 dp_width, lu[:, None] * tu, lv[:, None] * tv, nrm * side[:, None], side, tu,
+                 tv, -dn, p, lu, lv, prim)
+
+
+def _pack(key, width, height, cs, ss, rot, m, pix, uv, q, duv_dx, duv_dy, dp_width, dpdu, dpdv,
+          normal, side, tu, tv, view, p, lu, lv, prim) -> GeometryPass:
+    """The GeometryPass of the covered rays ``pix`` (object-space arrays, turned to world)."""
+    f32 = np.float32
+    ctx = EvalContext(np.ascontiguousarray(uv), np.ascontiguousarray(q), duv_dx, duv_dy,
+                      dp_width, np.ascontiguousarray(dpdu, f32), np.ascontiguousarray(dpdv, f32),
+                      0.0, (height, width) if len(pix) == m and ss == 1 else None, key)
     pix2pt = np.full(m, -1, np.int32)
     pix2pt[pix] = np.arange(len(pix), dtype=np.int32)
 
     def world(v, dtype=f32):
         return np.ascontiguousarray(_apply(rot, v), dtype)
 
-    return GeometryPass(key, width, height, cs, ctx, pix2pt, world(nrm * side[:, None]),
-                        side.astype(f32), world(tu), world(tv), world(-dn), world(p_grid,
-                        np.float64), lu.astype(f32), lv.astype(f32), pr.astype(np.int32), ss)
+    return GeometryPass(key, width, height, cs, ctx, pix2pt, world(normal), side.astype(f32),
+                        world(tu), world(tv), world(view), world(p, np.float64), lu.astype(f32),
+                        lv.astype(f32), prim.astype(np.int32), ss)
 
 
 class _LRU:

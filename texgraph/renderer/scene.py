@@ -97,12 +97,34 @@ class SphereGrid(_Model):
         return self
 
 
+class Mesh(_Model):
+    """A triangle mesh loaded from ``source`` (OBJ, glTF 2.0 .glb / .gltf or PLY; a path
+    relative to the scene file's folder / the asset root, or a data: URI) by
+    ``texgraph.renderer.mesh.load_mesh``. ``uv_set``: the glTF TEXCOORD_n to use; ``normalize``
+    centres the mesh and scales it into the unit sphere (else the file's units); ``name``: the
+    glTF mesh (default the first). uv and tangents come from the file (tangents generated with
+    MikkTSpace when missing); see docs/scene.md, "Meshes"."""
+
+    type: Literal["mesh"] = "mesh"
+    source: Annotated[str, Strict(), Field(min_length=1)]
+    uv_set: Annotated[int, Strict(), Field(ge=0, le=1024)] = 0
+    normalize: Annotated[bool, Strict()] = True
+    name: Annotated[str, Strict(), Field(min_length=1)] | None = None
+    rotation: Vec3 = (0.0, 0.0, 0.0)
+    _mesh: Any = PrivateAttr(default=None)  # a MeshData given directly (meshpass.with_mesh)
+    _base_dir: str | None = PrivateAttr(default=None)  # the scene file's folder
+
+    def __repr_args__(self):  # a data: URI source can be megabytes long
+        for k, v in super().__repr_args__():
+            yield k, (v[:60] + "...") if k == "source" and len(v) > 64 else v
+
+
 def _geometry_tag(v: Any) -> Any:
     return {"type": v} if isinstance(v, str) else v
 
 
-Geometry = Annotated[Sphere | Plane | Cube | Torus | SphereGrid, Field(discriminator="type"),
-                     BeforeValidator(_geometry_tag)]
+Geometry = Annotated[Sphere | Plane | Cube | Torus | SphereGrid | Mesh,
+                     Field(discriminator="type"), BeforeValidator(_geometry_tag)]
 
 
 # --------------------------------------------------------------------------- camera
@@ -281,6 +303,8 @@ def validate_scene(data: dict, base_dir: str | None = None) -> Scene:
     except ValidationError as e:
         raise _errors(e) from None
     scene._base_dir = base_dir
+    if isinstance(scene.geometry, Mesh):
+        scene.geometry._base_dir = base_dir
     return scene
 
 

@@ -458,3 +458,19 @@ def test_mesh_loaded_from_a_file_next_to_the_scene(tmp_path):
         render(graph, load_scene({"geometry": {"type": "mesh", "source": "bad.obj"}},
                                  base_dir=str(tmp_path)), 16, 16)
     assert e.value.errors[0][0] == "scene.geometry.source"
+
+
+def test_a_mesh_loads_repairs_reach_the_render_stats():
+    import base64
+
+    import texgraph
+
+    # a quad plus one zero-area triangle: the loader drops it and says so
+    obj = (b"v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nv 2 2 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+           b"f 1/1 2/2 3/3\nf 1/1 3/3 4/4\nf 5/1 5/2 5/3\n")
+    src = "data:model/obj;base64," + base64.b64encode(obj).decode()
+    graph = {"texgraph": 1, "nodes": {}, "outputs": {"diffuse": [0.5, 0.5, 0.5]}}
+    scene = {"geometry": {"type": "mesh", "source": src}}
+    for _ in range(2):  # the second render hits the geometry and mesh caches
+        _, stats = texgraph.render(graph, scene, 16, 16, return_stats=True)
+        assert any("degenerate" in w for w in stats.warnings), stats.warnings

@@ -108,20 +108,27 @@ def mesh_data(geometry: Mesh) -> MeshData:
     src = geometry.source
     key = (src, geometry.uv_set, geometry.normalize, geometry.name)
     is_uri = src[:5].lower() == "data:"
+    from texgraph.core import diagnostics
+
     if is_uri:
         hit = _URIS.get(key)
         if hit is not None:
-            return hit[0]
-    from texgraph.renderer.mesh import load_mesh  # the loader needs trimesh (optional)
+            md, warnings = hit[0]
+            for w in warnings:  # the load's repairs are told on every use, as on a load
+                diagnostics.warn(w)
+            return md
+    from texgraph.renderer.mesh import load_mesh_report  # the loader needs trimesh
 
     try:
         with _root(geometry._base_dir):
-            md = load_mesh(src, uv_set=geometry.uv_set, normalize=geometry.normalize,
-                           name=geometry.name)
+            md, warnings = load_mesh_report(src, uv_set=geometry.uv_set,
+                                            normalize=geometry.normalize, name=geometry.name)
     except (ValueError, OSError) as e:  # MeshError is a ValueError
         raise SceneError([("scene.geometry.source", str(e))]) from None
+    for w in warnings:
+        diagnostics.warn(w)
     if is_uri:
-        _URIS.put(key, md)
+        _URIS.put(key, (md, warnings))
     return md
 
 

@@ -22,6 +22,7 @@ import time as _time
 
 import numpy as np
 
+from texgraph.core import diagnostics
 from texgraph.core.channels import CHANNELS
 from texgraph.kernels.parallel import run
 from texgraph.kernels.shade import F32_MAX, perturb_kernel, shade_kernel
@@ -150,9 +151,12 @@ def render_scene(scene, width: int, height: int, evaluate, *, time: float = 0.0,
         raise ValueError("time must be finite")
     ss = _supersample(supersample, width, height)
     gc = frozenset(graph_channels)
-    gp, cached = CACHE.get(scene.geometry, scene.camera, width, height, ss)
+    with diagnostics.collect() as load_warnings:  # a mesh's repairs, on every render
+        gp, cached = CACHE.get(scene.geometry, scene.camera, width, height, ss)
     t1 = _time.perf_counter()
     stats = _Stats()
+    for w in load_warnings:
+        stats.warn(w)
     n = gp.n
     ch: dict[str, np.ndarray] = {}
     env = load_environment(scene.environment, scene.base_dir) if scene.environment else None

@@ -209,24 +209,20 @@ def part2(paths: list[str]):
 
 
 def sphere_mesh(nu: int, nv: int):
-    """MeshData of the unit sphere on the lat-long grid (u = i / nu, v = j / nv): the sphere's
-    uv, p = normal, analytic tangents; 2 nu (nv - 1) triangles."""
+    """MeshData of the unit sphere on the lat-long grid, nu x nu / 2 cells (nv is ignored:
+    the glTF exporter's sphere, texgraph/export/meshes.py, with the sphere's uv, normals and
+    analytic tangents); about 2 nu (nu / 2 - 1) triangles."""
     import hashlib
 
+    from texgraph.export.meshes import mesh
     from texgraph.renderer.meshdata import MeshData
 
-    u, v = np.meshgrid(np.arange(nu + 1) / nu, np.arange(nv + 1) / nv)
-    phi, theta = 2 * np.pi * (u - 0.5), np.pi * (1 - v)
-    p = np.stack([np.sin(theta) * np.sin(phi), np.cos(theta), np.sin(theta) * np.cos(phi)],
-                 -1).reshape(-1, 3)
-    idx = np.arange(p.shape[0]).reshape(nv + 1, nu + 1)
-    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]
-    faces = np.concatenate([np.stack([a, b, c], -1)[1:].reshape(-1, 3),
-                            np.stack([a, c, d], -1)[:-1].reshape(-1, 3)]).astype(np.int32)
-    tan = np.stack([np.cos(phi), 0 * phi, -np.sin(phi), 1 + 0 * phi], -1).reshape(-1, 4)
-    uv = np.stack([u, v], -1).reshape(-1, 2)
-    digest = hashlib.sha256(f"bench-sphere-{nu}x{nv}".encode()).hexdigest()
-    return MeshData(f"sphere {nu}x{nv}", digest, p, faces, uv, p.copy(), tan)
+    m = mesh("sphere", detail=nu)
+    f64 = np.float64
+    digest = hashlib.sha256(f"bench-sphere-{nu}".encode()).hexdigest()
+    return MeshData(f"sphere {nu}", digest, m.positions.astype(f64), m.indices.reshape(-1, 3)
+                    .astype(np.int32), m.uv.astype(f64), m.normals.astype(f64),
+                    m.tangents.astype(f64))
 
 
 def _paired_stats(fa, fb, runs=2 * RUNS + 1):

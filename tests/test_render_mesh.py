@@ -371,20 +371,21 @@ def test_cube_mesh_has_no_seam_artefacts():
 # --------------------------------------------------------------------------- degenerate
 
 
-def test_degenerate_and_missing_uv_give_finite_zero_footprints():
+def test_degenerate_uv_give_finite_zero_footprints():
+    """A zero-area uv triangle: footprint 0 in uv and an arbitrary frame around N (a mesh
+    without any uv is projected instead: tests/test_render_mesh_uv.py)."""
     p = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
     flat_uv = np.array([[0.2, 0.3], [0.2, 0.3], [0.6, 0.7], [0.6, 0.7]])  # zero uv area
-    for uv in (flat_uv, None):
-        md = _mesh(f"flat{uv is None}", p, [[0, 1, 2], [0, 2, 3]], uv)
-        gp = build_pass(mesh_scene(md, normalize=False).geometry, Camera(), 32, 32)
-        _finite_ctx(gp)
-        assert gp.n > 100
-        assert not gp.ctx.duv_dx.any() and not gp.ctx.dpdu.any() and not gp.len_u.any()
-        frame = np.stack([gp.tangent, gp.bitangent, gp.normal], 1)  # orthonormal, around N
-        np.testing.assert_allclose(frame @ frame.transpose(0, 2, 1), np.eye(3)[None] + 0 * frame,
-                                   atol=1e-6)
-        img = render(load(TILTED), mesh_scene(md, normalize=False), 32, 32)
-        assert np.isfinite(img).all()
+    md = _mesh("flat", p, [[0, 1, 2], [0, 2, 3]], flat_uv)
+    gp = build_pass(mesh_scene(md, normalize=False).geometry, Camera(), 32, 32)
+    _finite_ctx(gp)
+    assert gp.n > 100
+    assert not gp.ctx.duv_dx.any() and not gp.ctx.dpdu.any() and not gp.len_u.any()
+    frame = np.stack([gp.tangent, gp.bitangent, gp.normal], 1)  # orthonormal, around N
+    np.testing.assert_allclose(frame @ frame.transpose(0, 2, 1), np.eye(3)[None] + 0 * frame,
+                               atol=1e-6)
+    img = render(load(TILTED), mesh_scene(md, normalize=False), 32, 32)
+    assert np.isfinite(img).all()
 
 
 # --------------------------------------------------------------------------- keys, framing

@@ -9,7 +9,7 @@ import numpy as np
 
 from texgraph.core.channels import CHANNELS
 from texgraph.core.context import EvalContext, grid_context, supersampled_grid_context
-from texgraph.core.engine import Engine, default_engine
+from texgraph.core.engine import Engine, default_engine, uv_readers
 from texgraph.core.errors import GraphError, Problem
 from texgraph.core.graph import Graph, Link, parse_link
 from texgraph.core.graph import load as _load_graph
@@ -104,4 +104,27 @@ def render(graph: Graph | str | dict, scene=None, width: int = 512, height: int 
     image, info = render_scene(scene, int(width), int(height), evaluate_on, time=float(time),
                                graph_channels=frozenset(graph.outputs), output=output,
                                supersample=supersample)
+    warning = _projected_uv_warning(graph, scene, info)
+    if warning and warning not in info["warnings"]:
+        info["warnings"].append(warning)
     return (image, Stats.from_render(info)) if return_stats else image
+
+
+def _projected_uv_warning(graph: Graph, scene, info: dict) -> str | None:
+    """The warning for a mesh without uv whose render used nodes that read uv (they see the
+    ``auto`` fallback, a spherical projection: docs/scene.md, "Meshes without uv")."""
+    geometry = scene.geometry
+    if (getattr(geometry, "uv_projection", None) != "auto"
+            or info.get("uv_source") not in ("spherical", "box")):
+        return None
+    readers = uv_readers(graph, info.get("channels_requested") or ())
+    if not readers:
+        return None
+    from texgraph.images.imageio import describe_source
+
+    many = len(readers) > 1
+    return (f"mesh {describe_source(geometry.source)} has no uv, but node{'s' if many else ''} "
+            f"{', '.join(repr(r) for r in readers)} read{'' if many else 's'} uv: "
+            f"{'they see' if many else 'it sees'} a {info['uv_source']} projection about the "
+            "mesh's centre (set scene.geometry.uv_projection to 'spherical' or 'box' to "
+            "choose it, or give the mesh uv)")

@@ -99,6 +99,14 @@ def cull(graph: Graph, roots: Iterable[str]) -> list[str]:
     return order
 
 
+def uv_readers(graph: Graph, channels: Iterable[str]) -> list[str]:
+    """The ids of the nodes the channels need that read the context's uv (their declared
+    ``uses_uv``), in dependency order."""
+    roots = [r.node for r in channel_roots(graph, channels).values() if isinstance(r, Link)]
+    return [nid for nid in cull(graph, roots)
+            if graph.nodes[nid].spec.reads_uv(graph.nodes[nid].inputs)]
+
+
 @contextlib.contextmanager
 def blame(node_id: str, node_type: str, field: str):
     """Turn a ValueError / TypeError raised inside into an EvaluationError naming the node

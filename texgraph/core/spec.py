@@ -22,8 +22,8 @@ too: the core and the service know no node or param by name. Those facts are:
   (the fields of each entry of a ``stack`` param);
 * per node: ``time_dependent`` (derived from ``animates`` unless overridden),
   ``differential_inputs`` with their ``differential_step``, ``cache_token``, ``cost`` (work
-  per sample, for the service's limits) and ``expand`` (validates structured params and
-  turns the links inside them into inputs).
+  per sample, for the service's limits), ``expand`` (validates structured params and
+  turns the links inside them into inputs) and ``uses_uv`` (reads the context's uv).
 """
 
 from __future__ import annotations
@@ -196,6 +196,10 @@ class NodeSpec:
     ``{name: (ref, socket)}``: extra inputs the adapter receives under those names,
     converted to those sockets (their errors name ``params.<name>``).
     ``category`` groups nodes in listings.
+    ``uses_uv``: whether the kernel reads the context's uv coordinates (not only its uv
+    footprint): True always; an input name: while that input is unconnected (it replaces
+    the context's uv). The renderer tells which nodes see projected uv on a mesh without
+    uv through it (``texgraph.api.render``).
     """
 
     type: str
@@ -214,6 +218,7 @@ class NodeSpec:
     cost: Callable[[dict], float] = field(default=_unit_cost, repr=False, compare=False)
     expand: Callable[..., tuple[dict, dict]] | None = field(default=None, repr=False,
                                                             compare=False)
+    uses_uv: bool | str = False
 
     def __post_init__(self) -> None:
         if self.time_dependent is None:
@@ -244,7 +249,16 @@ class NodeSpec:
             d["differential_inputs"] = list(self.differential_inputs)
             if self.differential_step:
                 d["differential_step"] = self.differential_step
+        if self.uses_uv:
+            d["uses_uv"] = self.uses_uv
         return d
+
+    def reads_uv(self, inputs: dict) -> bool:
+        """Whether a node of this type with these (connected or literal) ``inputs`` reads
+        the context's uv (``uses_uv``)."""
+        if isinstance(self.uses_uv, str):
+            return inputs.get(self.uses_uv) is None
+        return bool(self.uses_uv)
 
 
 def when(specs: tuple[ParamSpec, ...], *conds: tuple[str, str, Any], only=None, skip=()
@@ -274,6 +288,9 @@ def register(spec: NodeSpec) -> NodeSpec:
     for s in list(spec.inputs) + list(spec.outputs):
         if s.socket not in SOCKETS:
             raise ValueError(f"node type {spec.type!r}: {s.name!r} has unknown socket {s.socket!r}")
+    if isinstance(spec.uses_uv, str) and spec.input(spec.uses_uv) is None:
+        raise ValueError(f"node type {spec.type!r}: uses_uv names input {spec.uses_uv!r}, "
+                         "which is not declared")
     for d in spec.differential_inputs:
         if spec.input(d) is None:
             raise ValueError(f"node type {spec.type!r}: differential input {d!r} not declared")

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 _RENDER = ("points_shaded", "pixels", "supersample", "geometry_cached", "channels_requested",
-           "evaluate_calls", "times")
+           "evaluate_calls", "times", "uv_source")
 
 
 @dataclass
@@ -24,7 +24,9 @@ class Stats:
     ``cached`` list node ids. Render fields: ``points_shaded`` (visible sub-samples),
     ``pixels``, ``supersample``, ``geometry_cached``, ``channels_requested``,
     ``evaluate_calls`` ({samples, channels} per engine call) and ``times`` (seconds per stage:
-    geometry, evaluate, shade, post, total)."""
+    geometry, evaluate, shade, post, total) and ``uv_source`` (where the uv the graph saw
+    came from: ``analytic`` for the built-in shapes; a mesh's ``file``, ``spherical`` or
+    ``box``)."""
 
     nodes_evaluated: int = 0
     nodes_cached: int = 0
@@ -40,6 +42,7 @@ class Stats:
     channels_requested: list[str] | None = None
     evaluate_calls: list[dict] | None = None
     times: dict[str, float] | None = None
+    uv_source: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {

@@ -118,7 +118,7 @@ register(NodeSpec(
         ParamSpec(name="default_alpha", kind="float", default=0.0,
                   doc="alpha outside [0, 1] with wrap clip", min=0.0, max=1.0,
                   active_if=(("wrap", "==", "clip"),), advanced=True)),
-    fn=_image, cache_token=_file_token))
+    fn=_image, cache_token=_file_token, uses_uv="uv"))
 
 
 def _normalize(n: np.ndarray) -> np.ndarray:

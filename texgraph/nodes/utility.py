@@ -52,7 +52,7 @@ register(NodeSpec(
     outputs=(OutputSpec(name="u", socket="float", doc="u coordinate"),
              OutputSpec(name="v", socket="float", doc="v coordinate"),
              OutputSpec(name="uv", socket="vector", doc="(u, v, 0)")),
-    params=(), fn=_uv))
+    params=(), fn=_uv, uses_uv=True))
 
 
 def _position(ctx, inputs, params):

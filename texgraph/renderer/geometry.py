@@ -71,6 +71,8 @@ class GeometryPass:
     len_v: np.ndarray  # (N,) float32 |dp/dv|
     prim: np.ndarray  # (N,) int32 sphere index (sphere_grid) or cube face
     supersample: int = 1  # n: n x n rays per pixel
+    uv_source: str = "analytic"  # a mesh's: "file", "spherical" or "box" (meshpass.uv_source)
+    mesh_name: str = ""
     _extra: dict = field(default_factory=dict)
     _lock: threading.RLock = field(default_factory=threading.RLock)  # builds may nest
 
@@ -262,10 +264,14 @@ def _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key) -> G
     md = meshpass.mesh_data(geometry)
     t, tri, b1, b2 = meshpass.cast(md, ro, rd, m)
     pix = np.flatnonzero(t > 0.0)
-    sf = meshpass.surface(md, pix, tri, b1, b2, ro, rd, diffs, MAX_DP, MAX_DUV)
-    return _pack(key, width, height, cs, ss, rot, m, pix, sf.uv, sf.p, sf.duv_dx, sf.duv_dy,
-                 sf.dp_width, sf.dpdu, sf.dpdv, sf.normal, sf.side, sf.tangent, sf.bitangent,
-                 sf.view, sf.p, sf.len_u, sf.len_v, tri[pix])
+    uv = meshpass.uv_source(geometry, md)
+    sf = meshpass.surface(md, pix, tri, b1, b2, ro, rd, diffs, MAX_DP, MAX_DUV, uv)
+    gp = _pack(key, width, height, cs, ss, rot, m, pix, sf.uv, sf.p, sf.duv_dx, sf.duv_dy,
+               sf.dp_width, sf.dpdu, sf.dpdv, sf.normal, sf.side, sf.tangent, sf.bitangent,
+               sf.view, sf.p, sf.len_u, sf.len_v, tri[pix])
+    gp.uv_source = uv
+    gp.mesh_name = md.name
+    return gp
 
 
 def _assemble(key, width, height, cs, ss, rot, m, pix, diffs, o, d, dn, q, p, uv, nrm, side,

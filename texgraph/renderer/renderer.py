@@ -138,7 +138,8 @@ def render_scene(scene, width: int, height: int, evaluate, *, time: float = 0.0,
     W H n^2 <= MAX_SAMPLES) averages n x n jittered sub-samples per pixel (module doc).
     ``stats`` has points_shaded (visible sub-samples), pixels, supersample, nodes_evaluated,
     nodes_cached, node_times, times (seconds per stage: geometry, evaluate, shade, post,
-    total), geometry_cached, channels_requested, evaluate_calls and warnings.
+    total), geometry_cached, channels_requested, evaluate_calls, uv_source (GeometryPass)
+    and warnings.
     """
     t0 = _time.perf_counter()
     scene = load_scene(scene)
@@ -182,7 +183,7 @@ def render_scene(scene, width: int, height: int, evaluate, *, time: float = 0.0,
     d = stats.d
     requested = sorted({c for call in d["evaluate_calls"] for c in call["channels"]})
     d.update(points_shaded=n, pixels=width * height, supersample=ss, geometry_cached=cached,
-             channels_requested=requested,
+             channels_requested=requested, uv_source=gp.uv_source,
              times={"geometry": t1 - t0, "evaluate": t2 - t1, "shade": t3 - t2,
                     "post": t4 - t3, "total": t4 - t0})
     return image, d

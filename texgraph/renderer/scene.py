@@ -103,7 +103,9 @@ class Mesh(_Model):
     ``texgraph.renderer.mesh.load_mesh``. ``uv_set``: the glTF TEXCOORD_n to use; ``normalize``
     centres the mesh and scales it into the unit sphere (else the file's units); ``name``: the
     glTF mesh (default the first). uv and tangents come from the file (tangents generated with
-    MikkTSpace when missing); see docs/scene.md, "Meshes"."""
+    MikkTSpace when missing). ``uv_projection``: ``auto`` uses the file's uv, and a spherical
+    projection when it has none; ``spherical`` / ``box`` project uv from the position
+    whatever the file has (meshpass module doc); see docs/scene.md, "Meshes"."""
 
     type: Literal["mesh"] = "mesh"
     source: Annotated[str, Strict(), Field(min_length=1)]
@@ -111,6 +113,7 @@ class Mesh(_Model):
     normalize: Annotated[bool, Strict()] = True
     name: Annotated[str, Strict(), Field(min_length=1)] | None = None
     rotation: Vec3 = (0.0, 0.0, 0.0)
+    uv_projection: Literal["auto", "spherical", "box"] = "auto"
     _mesh: Any = PrivateAttr(default=None)  # a MeshData given directly (meshpass.with_mesh)
     _base_dir: str | None = PrivateAttr(default=None)  # the scene file's folder
 

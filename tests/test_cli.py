@@ -161,3 +161,40 @@ def test_render_on_a_mesh_and_a_bad_mesh_named(tmp_path, capsys):
     assert main(["render", "--example", "marble", "--mesh", str(bad), "-o",
                  str(tmp_path / "x.png")]) == 1
     assert "empty.obj" in capsys.readouterr().err
+
+
+def test_animation_frames_on_a_mesh(tmp_path):
+    from texgraph.cli import main
+
+    ball = str(ROOT / "examples" / "meshes" / "shader_ball.obj")
+    gif = tmp_path / "ball.gif"
+    assert main(["render", str(EX / "clouds.json"), "--mesh", ball, "--size", "48",
+                 "--frames", "3", "--fps", "10", "-o", str(gif)]) == 0
+    still = tmp_path / "still.png"
+    assert main(["render", str(EX / "clouds.json"), "--mesh", ball, "--size", "48",
+                 "-o", str(still)]) == 0
+    covered = np.asarray(Image.open(still))[..., 3] > 0
+    assert 0.2 < covered.mean() < 0.9
+    anim = Image.open(gif)
+    assert anim.n_frames == 3
+    frames = []
+    for k in range(3):
+        anim.seek(k)
+        frames.append(np.asarray(anim.convert("RGB"), np.float64))
+    moved = np.abs(frames[0] - frames[2]).mean(axis=2)
+    assert moved[covered].mean() > 0.5 and moved[~covered].max() == 0  # only the mesh changes
+
+
+def test_mesh_without_uv_warns_on_the_cli(tmp_path, capsys):
+    from texgraph.cli import main
+
+    (tmp_path / "tri.obj").write_text("v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n")
+    graph = tmp_path / "g.json"
+    graph.write_text('{"texgraph": 1, "nodes": {"coords": {"type": "uv"}}, '
+                     '"outputs": {"diffuse": "coords.u"}}')
+    capsys.readouterr()
+    assert main(["render", str(graph), "--mesh", str(tmp_path / "tri.obj"), "--size", "16",
+                 "-o", str(tmp_path / "t.png")]) == 0
+    captured = capsys.readouterr()
+    text = captured.out + captured.err
+    assert "has no uv" in text and "'coords'" in text and "tri.obj" in text

@@ -8,8 +8,8 @@ from collections.abc import Iterable
 import numpy as np
 
 from texgraph.core.channels import CHANNELS
-from texgraph.core.context import EvalContext, grid_context, supersampled_grid_context
-from texgraph.core.engine import Engine, default_engine, uv_readers
+from texgraph.core.context import EvalContext, check_region, grid_context, supersampled_grid_context
+from texgraph.core.engine import Engine, channel_roots, cull, default_engine, uv_readers
 from texgraph.core.errors import GraphError, Problem
 from texgraph.core.graph import Graph, Link, parse_link
 from texgraph.core.graph import load as _load_graph
@@ -42,7 +42,8 @@ def node_output(graph: Graph, ref: str) -> tuple[Link, str]:
 
 def bake(graph: Graph | str | dict, width: int, height: int, time: float = 0.0,
          channels: Iterable[str] | None = None, *, node: str | None = None,
-         supersample: int = 1, engine: Engine | None = None, return_stats: bool = False):
+         supersample: int = 1, region: tuple[int, int, int, int] | None = None,
+         engine: Engine | None = None, return_stats: bool = False):
     """Bake channels over a W x H grid: float32 (H, W, 3) for colour/vector channels,
     (H, W) for scalar ones, linear values. ``channels=None``: the channels the graph sets.
 
@@ -53,12 +54,26 @@ def bake(graph: Graph | str | dict, width: int, height: int, time: float = 0.0,
     ``supersample=n`` evaluates n x n stratified-jittered samples per pixel and averages
     them (in linear space): the expensive, accurate option; the default relies on the
     nodes' own band-limiting (footprint = one pixel). ``return_stats=True`` returns
-    (images, Stats) -- the same Stats type as ``render``'s."""
+    (images, Stats) -- the same Stats type as ``render``'s.
+
+    ``region=(x0, y0, w, h)`` evaluates only those pixels of the W x H image (x0 from the
+    left, y0 from the top): (h, w) arrays equal, bit for bit, to that slice of the whole
+    bake (same sample positions, footprints and supersampling jitter). A graph that needs
+    a node declared ``spatial`` ``neighbours`` or ``global`` is refused (GraphError naming
+    the node)."""
     width, height, n = int(width), int(height), int(supersample)
+    if region is not None:
+        region = check_region(width, height, region)
+        if region == (0, 0, width, height):
+            region = None
     if n == 1:
-        ctx = grid_context(width, height, float(time))
+        ctx = grid_context(width, height, float(time), region)
     else:
-        ctx = supersampled_grid_context(width, height, n, float(time))
+        ctx = supersampled_grid_context(width, height, n, float(time), region=region)
+    if region is not None:
+        graph = load(graph)
+        check_pointwise(graph, channels, node)
+        width, height = region[2], region[3]
     if node is None:
         out, stats = evaluate(graph, ctx, channels, engine=engine)
         sockets = {ch: CHANNELS[ch].socket for ch in out}
@@ -76,6 +91,25 @@ def bake(graph: Graph | str | dict, width: int, height: int, time: float = 0.0,
                             else (height, width)).copy() for ch, a in out.items()}
     stats.pixels, stats.supersample = width * height, n
     return (images, stats) if return_stats else images
+
+
+def check_pointwise(graph: Graph, channels: Iterable[str] | None = None,
+                    node: str | None = None) -> None:
+    """GraphError naming each node the bake needs whose declaration says it reads other
+    samples (``spatial`` ``neighbours`` / ``global``): such a graph cannot be baked by
+    regions or tiles."""
+    if node is not None:
+        roots = [node_output(graph, node)[0].node]
+    else:
+        wanted = graph.outputs if channels is None else channels
+        roots = [r.node for r in channel_roots(graph, wanted).values() if isinstance(r, Link)]
+    reads = {"neighbours": "other samples", "global": "statistics of the whole image"}
+    bad = [Problem(nid, "type", f"{graph.nodes[nid].type} reads "
+                   f"{reads[graph.nodes[nid].spec.spatial]}; this graph cannot be baked by "
+                   "regions or tiles (bake it whole)")
+           for nid in cull(graph, roots) if graph.nodes[nid].spec.spatial != "point"]
+    if bad:
+        raise GraphError(bad)
 
 
 def render(graph: Graph | str | dict, scene=None, width: int = 512, height: int = 512,

@@ -128,26 +128,52 @@ def _hash_arrays(ctx: EvalContext) -> str:
     return "arrays:" + h.hexdigest()
 
 
-def grid_context(width: int, height: int, time: float = 0.0) -> EvalContext:
+Region = tuple[int, int, int, int]
+
+
+def check_region(width: int, height: int, region) -> Region:
+    """``region`` = (x0, y0, w, h) in pixels of the W x H image (row 0 at the top), as ints;
+    ValueError unless it is a non-empty rectangle inside the image."""
+    try:
+        x0, y0, w, h = (int(c) for c in region)
+        if any(int(c) != c or isinstance(c, bool) for c in region):
+            raise TypeError
+    except (TypeError, ValueError):
+        raise ValueError(f"region must be four integers (x0, y0, width, height), got "
+                         f"{region!r}") from None
+    if w < 1 or h < 1 or x0 < 0 or y0 < 0 or x0 + w > width or y0 + h > height:
+        raise ValueError(f"region {(x0, y0, w, h)} is not a non-empty rectangle inside the "
+                         f"{width}x{height} image")
+    return x0, y0, w, h
+
+
+def grid_context(width: int, height: int, time: float = 0.0,
+                 region: Region | None = None) -> EvalContext:
     """The bake context of a W x H image: p = (u, v, 0), one sample per pixel centre.
+    ``region`` = (x0, y0, w, h): only those pixels (row-major, w x h), with exactly the
+    coordinates and footprints they have in the whole grid.
 
     The constant fields (footprints, tangents) are read-only broadcast views, and the last few
     grids are memoised (``with_time`` shares their arrays), so repeated bakes of one size do
     not rebuild tens of megabytes of coordinates."""
     if width < 1 or height < 1:
         raise ValueError(f"bake size must be at least 1x1, got {width}x{height}")
-    return _grid(int(width), int(height)).with_time(float(time))
+    width, height = int(width), int(height)
+    full = (0, 0, width, height)
+    region = full if region is None else check_region(width, height, region)
+    return _grid(width, height, region).with_time(float(time))
 
 
 @functools.lru_cache(maxsize=3)
-def _grid(width: int, height: int) -> EvalContext:
-    n = width * height
-    u = (np.arange(width, dtype=np.float64) + 0.5) / width
-    v = 1.0 - (np.arange(height, dtype=np.float64) + 0.5) / height
-    uv = np.empty((height, width, 2))
+def _grid(width: int, height: int, region: Region) -> EvalContext:
+    x0, y0, w, h = region
+    n = w * h
+    u = (np.arange(x0, x0 + w, dtype=np.float64) + 0.5) / width
+    v = 1.0 - (np.arange(y0, y0 + h, dtype=np.float64) + 0.5) / height
+    uv = np.empty((h, w, 2))
     uv[..., 0] = u[None, :]
     uv[..., 1] = v[:, None]
-    p = np.zeros((height, width, 3))
+    p = np.zeros((h, w, 3))
     p[..., :2] = uv
     uv, p = uv.reshape(n, 2), p.reshape(n, 3)
 
@@ -158,29 +184,57 @@ def _grid(width: int, height: int) -> EvalContext:
                       const([0.0, -1.0 / height], (n, 2)),
                       const(max(1.0 / width, 1.0 / height), (n,)),
                       const([1.0, 0.0, 0.0], (n, 3)), const([0.0, 1.0, 0.0], (n, 3)),
-                      0.0, (height, width), key=f"grid:{width}x{height}")
+                      0.0, (h, w), key=f"grid:{width}x{height}" + _region_tag(width, height,
+                                                                            region))
     uv.setflags(write=False)
     p.setflags(write=False)
     return ctx
 
 
+def _region_tag(width: int, height: int, region: Region) -> str:
+    return "" if region == (0, 0, width, height) else "@{},{},{},{}".format(*region)
+
+
+def _mix64(z: np.ndarray) -> np.ndarray:
+    """splitmix64's finaliser (Steele et al. 2014) on uint64 arrays (wrapping arithmetic)."""
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+def jitter(pixel: np.ndarray, count: int, seed: int, axis: int) -> np.ndarray:
+    """(len(pixel), count) uniform numbers in [0, 1) for sub-samples 0..count-1 of the given
+    global pixel indices: a hash of (seed, axis, pixel, sub-sample), so any region of an image
+    gets exactly the jitter the whole image has there."""
+    idx = (pixel.astype(np.uint64)[:, None] * np.uint64(count)
+           + np.arange(count, dtype=np.uint64)[None, :])
+    key = np.uint64(((int(seed) * 2 + axis) * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF)
+    with np.errstate(over="ignore"):
+        bits = _mix64(idx * np.uint64(0x9E3779B97F4A7C15) + key)
+    return (bits >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+
+
 def supersampled_grid_context(width: int, height: int, n: int, time: float = 0.0,
-                              seed: int = 0) -> EvalContext:
+                              seed: int = 0, region: Region | None = None) -> EvalContext:
     """n x n stratified-jittered samples per pixel of a W x H bake, pixel-major: samples
     [k * n * n, (k + 1) * n * n) belong to pixel k (row-major). The footprint is the
-    sub-sample spacing (pixel / n). Jitter is deterministic for a given seed."""
+    sub-sample spacing (pixel / n). Jitter is a hash of (seed, pixel, sub-sample), so it is
+    deterministic, and ``region`` (as for :func:`grid_context`) gets the whole image's
+    samples of those pixels."""
     if n < 1:
         raise ValueError(f"supersample count must be >= 1, got {n}")
     if n == 1:
-        return grid_context(width, height, time)
-    rng = np.random.default_rng(seed)
+        return grid_context(width, height, time, region)
+    full = (0, 0, width, height)
+    region = full if region is None else check_region(width, height, region)
+    x0, y0, w, h = region
     sub = (np.arange(n) + 0.0)
     sy, sx = np.meshgrid(sub, sub, indexing="ij")
-    m = width * height
-    jx = (sx.ravel()[None, :] + rng.random((m, n * n))) / n
-    jy = (sy.ravel()[None, :] + rng.random((m, n * n))) / n
-    col = np.tile(np.arange(width), height)[:, None]
-    row = np.repeat(np.arange(height), width)[:, None]
+    col = np.tile(np.arange(x0, x0 + w), h)[:, None]
+    row = np.repeat(np.arange(y0, y0 + h), w)[:, None]
+    pixel = (row * width + col).ravel()
+    jx = (sx.ravel()[None, :] + jitter(pixel, n * n, seed, 0)) / n
+    jy = (sy.ravel()[None, :] + jitter(pixel, n * n, seed, 1)) / n
     u = ((col + jx) / width).ravel()
     v = (1.0 - (row + jy) / height).ravel()
     total = u.size
@@ -193,7 +247,8 @@ def supersampled_grid_context(width: int, height: int, n: int, time: float = 0.0
     dpdu = np.tile(np.array([1.0, 0.0, 0.0], np.float32), (total, 1))
     dpdv = np.tile(np.array([0.0, 1.0, 0.0], np.float32), (total, 1))
     return EvalContext(uv, p, duv_dx, duv_dy, dp, dpdu, dpdv, float(time), None,
-                       key=f"grid:{width}x{height}:ss{n}:seed{seed}")
+                       key=f"grid:{width}x{height}:ss{n}:seed{seed}"
+                       + _region_tag(width, height, region))
 
 
 def points_context(uv: np.ndarray, p: np.ndarray, *, duv_dx=None, duv_dy=None, dp_width=None,

@@ -199,7 +199,12 @@ class NodeSpec:
     ``uses_uv``: whether the kernel reads the context's uv coordinates (not only its uv
     footprint): True always; an input name: while that input is unconnected (it replaces
     the context's uv). The renderer tells which nodes see projected uv on a mesh without
-    uv through it (``texgraph.api.render``).
+    the footprint (``texgraph.api.render``).
+    ``spatial``: ``point`` (the default) when each sample's result depends only on that
+    sample's context (differential inputs included: the engine shifts the context itself);
+    ``neighbours`` when the kernel reads other samples of the grid (a blur), ``global`` when
+    it reads statistics of the whole image (an auto-level). Region and tiled bakes refuse
+    graphs that need a non-``point`` node (texgraph.api.bake, ``region``).
     """
 
     type: str
@@ -219,6 +224,7 @@ class NodeSpec:
     expand: Callable[..., tuple[dict, dict]] | None = field(default=None, repr=False,
                                                             compare=False)
     uses_uv: bool | str = False
+    spatial: str = "point"
 
     def __post_init__(self) -> None:
         if self.time_dependent is None:
@@ -251,6 +257,8 @@ class NodeSpec:
                 d["differential_step"] = self.differential_step
         if self.uses_uv:
             d["uses_uv"] = self.uses_uv
+        if self.spatial != "point":
+            d["spatial"] = self.spatial
         return d
 
     def reads_uv(self, inputs: dict) -> bool:
@@ -271,6 +279,7 @@ def when(specs: tuple[ParamSpec, ...], *conds: tuple[str, str, Any], only=None, 
 
 
 REGISTRY: dict[str, NodeSpec] = {}
+SPATIAL = ("point", "neighbours", "global")
 
 
 def register(spec: NodeSpec) -> NodeSpec:
@@ -288,6 +297,9 @@ def register(spec: NodeSpec) -> NodeSpec:
     for s in list(spec.inputs) + list(spec.outputs):
         if s.socket not in SOCKETS:
             raise ValueError(f"node type {spec.type!r}: {s.name!r} has unknown socket {s.socket!r}")
+    if spec.spatial not in SPATIAL:
+        raise ValueError(f"node type {spec.type!r}: spatial must be one of {SPATIAL}, got "
+                         f"{spec.spatial!r}")
     if isinstance(spec.uses_uv, str) and spec.input(spec.uses_uv) is None:
         raise ValueError(f"node type {spec.type!r}: uses_uv names input {spec.uses_uv!r}, "
                          "which is not declared")

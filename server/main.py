@@ -21,8 +21,9 @@ import texgraph
 from texgraph import plugins
 
 from . import errors
+from .meshes import MeshStore
 from .openapi import openapi_builder
-from .routers import bake, examples, export, health, nodes, render
+from .routers import bake, examples, export, health, meshes, nodes, render
 from .service import Service
 from .settings import Settings
 
@@ -62,8 +63,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "previews. Errors are JSON {error, problems: [{node, field, "
                               "message, text}]}; see docs/service.md for the limits.")
     app.state.service = svc
+    app.state.meshes = MeshStore(settings)  # uploaded meshes (POST /api/meshes)
     errors.install(app)
-    for module in (nodes, examples, bake, render, export, health):
+    for module in (nodes, examples, bake, render, export, meshes, health):
         app.include_router(module.router)
     app.openapi = openapi_builder(app)  # type: ignore[method-assign]
     if settings.web_dir.is_dir():

@@ -179,3 +179,33 @@ class Health(BaseModel):
     limits: dict[str, int | float]
     plugins: Plugins = Field(description="node-type plugins (docs/plugins.md)")
     editor: Editor = Field(description="the web editor's canvas library (docs/editor.md)")
+
+
+class MeshInfo(BaseModel):
+    """A mesh the service can render: uploaded (POST /api/meshes) or bundled."""
+
+    id: str = Field(description="'sha256:<hex>' of the uploaded bytes, or 'bundled:<name>'")
+    source: str = Field(description="what to put in a scene's geometry: {'type': 'mesh', "
+                                    "'source': this} (the same as id)")
+    name: str = Field(description="the file name (uploaded: the filename query param, if any)")
+    format: Literal["obj", "glb", "gltf", "ply"]
+    bytes: int = Field(description="size of the file")
+    triangles: int
+    vertices: int = Field(description="after splitting at uv / normal / tangent seams")
+    has_uv: bool
+    has_normals: bool = Field(description="false: flat shading (face normals)")
+    tangents: Literal["file", "mikktspace", "none"] = Field(
+        description="file: the file's; mikktspace: generated from the uv; none: no uv")
+    bounds: list[list[float]] = Field(description="[lowest corner, highest corner] of the "
+                                                  "bounding box, in the file's units")
+    radius: float = Field(description="the farthest vertex from the box centre, file units "
+                                      "(the scene's normalize divides by it)")
+    warnings: list[str] = Field(description="the loader's repairs (dropped degenerate "
+                                            "triangles, replaced normals...)")
+    cached: bool = Field(False, description="uploads: these bytes were already stored (not "
+                                            "parsed again)")
+
+
+class MeshList(BaseModel):
+    bundled: list[MeshInfo] = Field(description="the meshes shipped with texgraph")
+    uploaded: list[MeshInfo] = Field(description="uploads still in the store, newest first")

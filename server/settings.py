@@ -44,6 +44,11 @@ class Settings(BaseModel):
                              "of fractal nodes)")
     max_image_bytes: int = Field(8 << 20, ge=1, description="one embedded/named image, bytes")
     max_image_pixels: int = Field(4096 * 4096, ge=1, description="one image, pixels")
+    max_mesh_bytes: int = Field(64 << 20, ge=1, description="one mesh: an upload's body "
+                                "(POST /api/meshes), a data: URI's or a named file's bytes")
+    max_mesh_triangles: int = Field(2_000_000, ge=1, description="triangles of one mesh")
+    mesh_store_bytes: int = Field(512 << 20, ge=0, description="uploaded meshes kept (LRU, "
+                                  "bytes of the file plus its parsed arrays)")
     max_work: int = Field(2_000_000_000, ge=1, description="work estimate per request: "
                           "samples x sum of node weights (see docs/service.md)")
     max_memory: int = Field(3 << 30, ge=1, description="memory estimate per request, bytes: "
@@ -73,8 +78,8 @@ class Settings(BaseModel):
     def limits(self) -> dict[str, Any]:
         """The public limits (shown by GET /api/health)."""
         keys = ("max_body_bytes", "max_side", "max_pixels", "max_nodes", "max_depth",
-                "max_octaves", "max_image_bytes", "max_image_pixels", "max_work", "max_memory",
-                "timeout_s",
+                "max_octaves", "max_image_bytes", "max_image_pixels", "max_mesh_bytes",
+                "max_mesh_triangles", "mesh_store_bytes", "max_work", "max_memory", "timeout_s",
                 "max_concurrent", "max_queue")
         return {k: getattr(self, k) for k in keys}
 

@@ -10,7 +10,7 @@ import { OUTPUTS_ID, emptyGraph, formatJSON } from "./graphdoc.js";
 import {
   Pump, bakeNodeURL, channelFigures, engineText, problemsOf, statsHTML,
 } from "./preview.js";
-import { sceneJSON, wireScene } from "./scene.js";
+import { postRender, sceneJSON, wireScene } from "./scene.js";
 
 const $ = (sel) => document.querySelector(sel);
 const THUMB = 96;
@@ -233,7 +233,7 @@ async function renderPreview() {
   frame.classList.add("busy");
   const t0 = performance.now();
   try {
-    const value = await postJSON("/api/render", body);
+    const value = await postRender(body);
     $("#preview").src = `data:image/png;base64,${value.image}`;
     frame.classList.remove("stale");
     state.problems.render = [];
@@ -351,7 +351,7 @@ function wireControls() {
     });
   }
 
-  wireScene(() => preview.request());
+  wireScene(() => preview.request(), toast);
   $("#time").addEventListener("input", (e) => {
     setTime(parseFloat(e.target.value));
     preview.request();

@@ -2,6 +2,7 @@
 // Coordinates are page CSS pixels of what is drawn now.
 
 import { engineText } from "./preview.js";
+import { sceneJSON } from "./scene.js";
 
 /** `editor` may be null (the canvas library is missing): the graph members still work. */
 export function contract({ editor, preview, graph, previewed, previews, load }) {
@@ -24,6 +25,7 @@ export function contract({ editor, preview, graph, previewed, previews, load }) 
     problems: () => (ed ? Object.fromEntries(ed.view.problems) : {}),
     thumbnails: () => (ed ? ed.thumbnailsShown() : []),
     previews,
+    scene: () => sceneJSON(), // the preview's scene (geometry: a shape or {type: "mesh", ...})
     undo: () => ed && ed.undo(),
     redo: () => ed && ed.redo(),
     fit: () => ed && ed.view.fit(),

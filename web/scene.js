@@ -1,8 +1,11 @@
 // The preview scene built from the scene controls (see texgraph/renderer/scene.py).
 
+import { postJSON } from "./api.js";
+import { geometryOf, meshes, wireMeshes } from "./meshes.js";
+
 export const sceneState = {
   model: "blinn-phong",
-  geometry: "sphere",
+  geometry: "sphere", // a shape name, or a mesh's id ("sha256:...", "bundled:...")
   azimuth: -35,   // degrees, 0 = light in front of the object (+z)
   elevation: 35,  // degrees above the horizon
   intensity: 1.0,
@@ -20,7 +23,7 @@ export function sceneJSON(s = sceneState) {
   const l = towardsLight(s.azimuth, s.elevation);
   const round = (x) => Math.round(x * 1e6) / 1e6;
   return {
-    geometry: s.geometry,
+    geometry: geometryOf(s.geometry),
     model: s.model,
     exposure: s.exposure,
     lights: [
@@ -31,8 +34,14 @@ export function sceneJSON(s = sceneState) {
   };
 }
 
-/** Wire the shading, geometry, size and light controls; `changed()` after each edit. */
-export function wireScene(changed) {
+/** POST /api/render; an uploaded mesh the service forgot is uploaded again (meshes.js). */
+export function postRender(body) {
+  return meshes.retrying((b) => postJSON("/api/render", b), body);
+}
+
+/** Wire the shading, geometry, size and light controls; `changed()` after each edit,
+ * `notify(text, kind)` for a refused mesh upload. */
+export function wireScene(changed, notify) {
   const $ = (sel) => document.querySelector(sel);
   const label = () => {
     const s = sceneState;
@@ -42,7 +51,10 @@ export function wireScene(changed) {
   for (const radio of document.querySelectorAll('input[name="model"]')) {
     radio.addEventListener("change", () => { sceneState.model = radio.value; changed(); });
   }
-  $("#geometry").addEventListener("change", (e) => { sceneState.geometry = e.target.value; changed(); });
+  wireMeshes({
+    select: $("#geometry"), file: $("#mesh-file"), status: $("#mesh-status"), notify,
+    choose: (value) => { sceneState.geometry = value; changed(); },
+  });
   $("#size").addEventListener("change", () => changed());
   for (const key of ["azimuth", "elevation", "intensity", "exposure"]) {
     $(`#${key}`).addEventListener("input", (e) => {

@@ -13,6 +13,7 @@ from ..encode import rgba8_png
 from ..errors import ApiError, scene_problems
 from ..images import check_source, scene_sources
 from ..limits import check_graph
+from ..meshes import scene_loader, store_of
 from ..models import RenderRequest, RenderResponse
 from ..service import parse_body, read_body, service
 from ._common import BINARY, ERRORS, body_schema, json_answer, prepare_graph, run_job, stats_headers
@@ -45,13 +46,19 @@ def render(request: Request, body: bytes = Depends(read_body)) -> Response:
     scene = load_request_scene(req.scene, svc.settings.textures)
     for field, value in scene_sources(scene):
         check_source(value, None, field, svc.settings)
+    load_mesh = scene_loader(scene, store_of(request), svc.settings)  # checked here
     work = check_graph(graph, svc.settings, req.width * req.height, None, render=True)
+    repairs: list[str] = []
 
     def compute():
-        return api.render(graph, scene, req.width, req.height, req.time, output="srgb8",
+        meshed, warnings = load_mesh()  # the mesh's data, loaded (or stored) once
+        repairs.extend(warnings)
+        return api.render(graph, meshed, req.width, req.height, req.time, output="srgb8",
                           engine=svc.engine, return_stats=True)
 
     png, info = run_job(svc, compute, rgba8_png, "render_seconds", work)
+    if repairs:  # the mesh loader's repairs, told on every render as the renderer does
+        info["warnings"] = list(dict.fromkeys([*repairs, *(info.get("warnings") or [])]))
     headers = stats_headers(info)
     if req.format == "png":
         return Response(png, media_type="image/png", headers=headers)

@@ -20,8 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from texgraph.cli import tiled
 from texgraph.core.errors import EvaluationError, GraphError
 from texgraph.images.maps import encode_channel
+
+MAX_SIDE = 16384  # one bake in one process; --tile goes up to TILED_MAX_SIDE
+TILED_MAX_SIDE = 1 << 20
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -30,8 +34,8 @@ def _size(text: str) -> tuple[int, int]:
         width, height = int(w), int(h or w)
     except ValueError:
         raise argparse.ArgumentTypeError(f"size must be N or WxH, got {text!r}") from None
-    if not (1 <= width <= 16384 and 1 <= height <= 16384):
-        raise argparse.ArgumentTypeError("size must be between 1 and 16384")
+    if not (1 <= width <= TILED_MAX_SIDE and 1 <= height <= TILED_MAX_SIDE):
+        raise argparse.ArgumentTypeError(f"size must be between 1 and {TILED_MAX_SIDE}")
     return width, height
 
 
@@ -73,7 +77,12 @@ def cmd_bake(args, out: Output) -> int:
     from texgraph.images import imageio
 
     graph = _load_graph(args, out)
+    if tiled.wanted(args):
+        return tiled.cmd_bake_tiled(args, out, graph)
     width, height = args.size
+    if max(width, height) > MAX_SIDE:
+        raise ValueError(f"--size above {MAX_SIDE} needs a tiled bake: add --tile 2048 "
+                         "(docs/scale.md)")
     channels = args.channels.split(",") if args.channels else None
     images, stats = api.bake(graph, width, height, args.time, channels,
                              supersample=args.supersample, return_stats=True)
@@ -305,6 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="N x N samples per pixel (default 1: the nodes' band limiting)")
     b.add_argument("--out", default="out", help="output folder")
     b.add_argument("--npy", action="store_true", help="also write float32 .npy per channel")
+    tiled.add_arguments(b)
     b.set_defaults(fn=cmd_bake)
     r = sub.add_parser("render", parents=[common],
                        help="render a Phong preview (PNG, or GIF/APNG with --frames)")
@@ -407,6 +417,3 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(out.summary, default=str))
     return code
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -55,6 +55,50 @@ def write_atomic(path, data: bytes) -> Path:
     return path
 
 
+@contextlib.contextmanager
+def open_atomic(path):
+    """A binary file to write ``path`` in pieces, with ``write_atomic``'s promise: written to a
+    temporary file in the same folder, fsync'ed and renamed over ``path`` when the block ends
+    without an exception; on an exception the temporary file is removed and ``path`` is
+    untouched."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            yield f
+            f.flush()
+            os.fchmod(f.fileno(), 0o644)
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """A temporary file name next to ``path`` for a writer that takes a name (a library);
+    fsync'ed and renamed over ``path`` when the block ends without an exception, removed
+    otherwise."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
 def write_text_atomic(path, text: str) -> Path:
     """Write UTF-8 text atomically, creating the folder if needed."""
     path = Path(path)

@@ -204,6 +204,12 @@ def encode_png(array: np.ndarray, bits: int = 8, srgb: bool = True) -> bytes:
     otherwise: data maps carry none by custom). uint8 (bits=8) and uint16 (bits=16) arrays
     are written verbatim as codes.
     """
+    return png16.encode(png_codes(array, bits, srgb), ((b"sRGB", b"\x00"),) if srgb else ())
+
+
+def png_codes(array: np.ndarray, bits: int = 8, srgb: bool = True) -> np.ndarray:
+    """The (H, W, C) uint8 / uint16 codes ``encode_png`` writes for ``array`` (its
+    conventions); elementwise, so the rows of a strip get the codes they get in the whole."""
     a = np.asarray(array)
     if a.ndim == 2:
         a = a[:, :, None]
@@ -224,7 +230,7 @@ def encode_png(array: np.ndarray, bits: int = 8, srgb: bool = True) -> bytes:
                    else np.rint(linear_to_srgb(x[:, :, :ncol]) * top))
             x = np.concatenate([col / top, x[:, :, ncol:]], axis=2)
         codes = np.rint(x * top).astype(np.uint8 if bits == 8 else np.uint16)
-    return png16.encode(codes, ((b"sRGB", b"\x00"),) if srgb else ())
+    return codes
 
 
 def save_png(path, array: np.ndarray, bits: int = 8, srgb: bool = True) -> Path:

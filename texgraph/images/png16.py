@@ -145,11 +145,18 @@ def encode(codes: np.ndarray, extra_chunks: tuple[tuple[bytes, bytes], ...] = ()
     bpp = nch * depth // 8
     rows = raw.view(np.uint8).reshape(h, w * bpp)
     body = zlib.compress(_filter_rows(rows, bpp).tobytes(), 6)
+    return (header(w, h, depth, nch, extra_chunks) + chunk(b"IDAT", body)
+            + chunk(b"IEND", b""))
 
-    def chunk(kind: bytes, payload: bytes) -> bytes:
-        return (struct.pack(">I", len(payload)) + kind + payload
-                + struct.pack(">I", zlib.crc32(kind + payload)))
 
+def chunk(kind: bytes, payload: bytes) -> bytes:
+    """One PNG chunk: length, type, payload, CRC-32 of type + payload."""
+    return (struct.pack(">I", len(payload)) + kind + payload
+            + struct.pack(">I", zlib.crc32(kind + payload)))
+
+
+def header(w: int, h: int, depth: int, nch: int,
+           extra_chunks: tuple[tuple[bytes, bytes], ...] = ()) -> bytes:
+    """The signature, IHDR (non-interlaced) and ``extra_chunks`` of a W x H PNG."""
     ihdr = struct.pack(">IIBBBBB", w, h, depth, _CTYPE[nch], 0, 0, 0)
-    return (SIGNATURE + chunk(b"IHDR", ihdr) + b"".join(chunk(k, v) for k, v in extra_chunks)
-            + chunk(b"IDAT", body) + chunk(b"IEND", b""))
+    return SIGNATURE + chunk(b"IHDR", ihdr) + b"".join(chunk(k, v) for k, v in extra_chunks)

@@ -125,3 +125,62 @@ def test_cli_tiled_bake(tmp_path, capsys, whole):
     assert np.array_equal(zarr.open_array(str(out / "height.zarr"))[:], whole["height"])
     assert main(["bake", str(GRAPH), "--size", "20000", "--out", str(tmp_path / "x")]) == 1
     assert "needs a tiled bake" in capsys.readouterr().err
+
+
+def test_resume_after_the_bake_process_is_killed(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "killed"
+    args = ["bake", str(GRAPH), "--size", "384", "--tile", "32", "--out", str(out),
+            "--format", "zarr,png", "--no-progress"]
+    proc = subprocess.Popen([sys.executable, "-m", "texgraph.cli", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=tmp_path,
+                            env={**os.environ, "TEXGRAPH_PLUGINS": "0"})
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if len(list((out / ".tiles").glob("*.json"))) >= 20:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    done_before = len(list((out / ".tiles").glob("*.json")))
+    assert 20 <= done_before < 144 and not (out / "manifest.json").exists()
+    assert main([*args, "--resume"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["tiles"]["resumed"] >= done_before - 2  # a torn last record is re-baked
+    assert manifest["tiles"]["baked"] + manifest["tiles"]["resumed"] == 144
+    whole = texgraph.bake(texgraph.load(GRAPH), 384, 384)
+    for ch, arr in whole.items():
+        assert np.array_equal(zarr.open_array(str(out / f"{ch}.zarr"))[:], arr), ch
+        pixels, bits, srgb, _ = encode_channel(ch, arr)
+        assert np.array_equal(_codes((out / f"{ch}.png").read_bytes()),
+                              _codes(encode_png(pixels, bits, srgb))), ch
+
+
+def test_a_worker_killed_mid_bake_loses_no_tile(tmp_path):
+    import os
+    import signal
+
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None, memory_limit="2GiB",
+                      env={"TEXGRAPH_THREADS": "1"}) as cluster, Client(cluster) as client:
+        pids = sorted(client.run(os.getpid).values())
+        killed = []
+
+        def kill_one(prog):
+            if prog.done == 3 and not killed:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+
+        manifest = bake_to_folder(GRAPH, 256, 256, tmp_path, tile=32, formats=("zarr",),
+                                  scheduler=cluster.scheduler_address, on_tile=kill_one)
+    assert killed and manifest["tiles"]["baked"] == 64
+    whole = texgraph.bake(texgraph.load(GRAPH), 256, 256)
+    for ch, arr in whole.items():
+        assert np.array_equal(zarr.open_array(str(tmp_path / f"{ch}.zarr"))[:], arr), ch

@@ -104,13 +104,36 @@ def _graph(text: str, base_dir: str | None):
     return api.load(json.loads(text), base_dir=base_dir)
 
 
+STRIP_SAMPLES = 1 << 18  # samples evaluated at once: the working set of one engine call
+
+
+@functools.lru_cache(maxsize=1)
+def _engine():
+    from texgraph.core.engine import Engine
+
+    return Engine(cache_bytes=0)  # tiles never repeat a key: a cache would only hold memory
+
+
 def bake_region(job: BakeJob, region) -> dict[str, np.ndarray]:
-    """``texgraph.bake`` of one region of the job's image (float32 arrays by channel)."""
+    """``texgraph.bake`` of one region of the job's image (float32 arrays by channel),
+    evaluated in row strips of at most STRIP_SAMPLES samples (x supersample^2) written into
+    the result: the engine's working set (~500 bytes per sample for a rich graph) stays that
+    of one strip, and every strip is exactly its slice (region bakes are)."""
     from texgraph import api
 
     graph = _graph(json.dumps(job.graph, sort_keys=True), job.base_dir)
-    return api.bake(graph, job.width, job.height, job.time, list(job.channels),
-                    supersample=job.supersample, region=region)
+    x0, y0, w, h = region
+    rows = max(1, STRIP_SAMPLES // (w * job.supersample ** 2))
+    out: dict[str, np.ndarray] = {}
+    for y in range(y0, y0 + h, rows):
+        part = api.bake(graph, job.width, job.height, job.time, list(job.channels),
+                        supersample=job.supersample, region=(x0, y, w, min(rows, y0 + h - y)),
+                        engine=_engine())
+        for ch, arr in part.items():
+            if ch not in out:
+                out[ch] = np.empty((h, w) + arr.shape[2:], np.float32)
+            out[ch][y - y0:y - y0 + arr.shape[0]] = arr
+    return out
 
 
 def checksum(arr: np.ndarray) -> str:

@@ -16,7 +16,8 @@ import zlib
 
 import numpy as np
 
-from texgraph.kernels.pngfilter import unfilter_rows
+from texgraph.kernels.parallel import run
+from texgraph.kernels.pngfilter import filter_rows, unfilter_rows
 
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}
@@ -110,23 +111,17 @@ def decode16(data: bytes) -> np.ndarray:
     return img
 
 
-def _filter_rows(rows: np.ndarray, bpp: int) -> np.ndarray:
-    """Filter (H, stride) uint8 rows; each row takes the filter with the least sum |signed|."""
-    x = rows.astype(np.int16)
-    a = np.zeros_like(x)
-    a[:, bpp:] = x[:, :-bpp]
-    b = np.zeros_like(x)
-    b[1:] = x[:-1]
-    c = np.zeros_like(x)
-    c[1:, bpp:] = x[:-1, :-bpp]
-    p = a + b - c
-    pa, pb, pc = np.abs(p - a), np.abs(p - b), np.abs(p - c)
-    paeth = np.where((pa <= pb) & (pa <= pc), a, np.where(pb <= pc, b, c))
-    cands = np.stack([x, x - a, x - b, x - ((a + b) >> 1), x - paeth]) & 255
-    signed = np.where(cands > 127, 256 - cands, cands)
-    best = np.argmin(signed.sum(axis=2), axis=0)
-    chosen = np.take_along_axis(cands, best[None, :, None], axis=0)[0].astype(np.uint8)
-    return np.concatenate([best.astype(np.uint8)[:, None], chosen], axis=1)
+def _filter_rows(rows: np.ndarray, bpp: int, prev: np.ndarray | None = None) -> np.ndarray:
+    """Filter (H, stride) uint8 rows; each row takes the filter with the least sum |signed|
+    (texgraph.kernels.pngfilter.filter_rows). ``prev``: the raw row above the first (a strip
+    of a larger image), else zeros."""
+    rows = np.ascontiguousarray(rows, np.uint8)
+    out = np.empty((rows.shape[0], rows.shape[1] + 1), np.uint8)
+    above = np.zeros(rows.shape[1], np.uint8) if prev is None else np.ascontiguousarray(
+        prev.reshape(-1), np.uint8)
+    per_chunk = max(1, 8192 // max(1, rows.shape[1]))  # rows of at least ~8 KiB per chunk
+    run(filter_rows, rows.shape[0], rows, above, bpp, out, min_chunk=per_chunk)
+    return out
 
 
 def encode(codes: np.ndarray, extra_chunks: tuple[tuple[bytes, bytes], ...] = ()) -> bytes:

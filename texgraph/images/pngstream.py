@@ -56,10 +56,7 @@ class PNGStripWriter:
             raise ValueError(f"{self.rows + codes.shape[0]} rows exceed the height {self.height}")
         raw = np.ascontiguousarray(codes if self.bits == 8 else codes.astype(">u2"))
         rows = raw.view(np.uint8).reshape(codes.shape[0], self.width * self.bpp)
-        if self._prev is not None:
-            filtered = png16._filter_rows(np.concatenate([self._prev, rows]), self.bpp)[1:]
-        else:
-            filtered = png16._filter_rows(rows, self.bpp)
+        filtered = png16._filter_rows(rows, self.bpp, self._prev)
         self._prev = rows[-1:].copy()
         self.rows += codes.shape[0]
         self._emit(self._z.compress(filtered.tobytes()))

@@ -33,13 +33,15 @@ def _get_pool() -> ThreadPoolExecutor:
         return _pool
 
 
-def run(kernel, n: int, *args) -> None:
-    """Run ``kernel(lo, hi, *args)`` over ``range(n)`` in chunks, in parallel when worth it."""
+def run(kernel, n: int, *args, min_chunk: int = _MIN_CHUNK) -> None:
+    """Run ``kernel(lo, hi, *args)`` over ``range(n)`` in chunks, in parallel when worth it:
+    when there are more than ``min_chunk`` items (the default suits per-sample kernels; a
+    kernel whose item is a whole image row passes a smaller one)."""
     workers = threads()
-    if n <= _MIN_CHUNK or workers == 1 or getattr(_local, "inside", False):
+    if n <= min_chunk or workers == 1 or getattr(_local, "inside", False):
         kernel(0, n, *args)
         return
-    chunks = min(workers * 4, max(1, n // _MIN_CHUNK))
+    chunks = min(workers * 4, max(1, n // min_chunk))
     step = -(-n // chunks)
     bounds = [(lo, min(n, lo + step)) for lo in range(0, n, step)]
     pool = _get_pool()

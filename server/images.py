@@ -73,31 +73,43 @@ def check_data_uri(uri: str, node: str | None, field: str, s: Settings) -> None:
     _check_header(data, node, field, s)
 
 
-def resolve_texture(name: str, node: str | None, field: str, s: Settings) -> Path:
-    """The file a texture name means inside the texture folder (or an ApiError)."""
+def confined_file(name: str, noun: str, refuse, limit: tuple[str, int], s: Settings,
+                  no_folder: str) -> Path:
+    """The file ``name`` means inside the texture folder: no absolute paths, ``..``,
+    backslashes, drive letters, NUL or lone surrogates, and the resolved path (symlinks
+    followed) inside the folder; a regular file within ``limit`` = (setting, bytes).
+    ``refuse(status, message)`` builds the ApiError (``noun``: "texture", "mesh")."""
     if s.textures is None:
-        raise _refuse(422, node, field, f"file name {name!r} refused: this server has no "
-                                        "texture folder; embed the image as a data: URI")
+        raise refuse(422, f"file name {name!r} refused: this server has no texture folder; "
+                          + no_folder)
     bad = (not name or "\\" in name or "\x00" in name or name.startswith(("/", "~"))
            or re.match(r"^[A-Za-z]:", name) is not None or ".." in PurePosixPath(name).parts)
     try:
         os.fsencode(name)
     except UnicodeEncodeError:  # a lone surrogate: no file name can hold it
-        raise _refuse(422, node, field, f"texture name {name!r} refused: it is not valid "
-                                        "Unicode (a lone surrogate)") from None
+        raise refuse(422, f"{noun} name {name!r} refused: it is not valid Unicode (a lone "
+                          "surrogate)") from None
     root = s.textures
     if not bad:
         path = (root / name).resolve()
         bad = not path.is_relative_to(root)
     if bad:
-        raise _refuse(422, node, field, f"texture name {name!r} refused: names are relative "
-                                        "to the server's texture folder and may not leave it")
+        raise refuse(422, f"{noun} name {name!r} refused: names are relative to the "
+                          "server's texture folder and may not leave it")
     if not path.is_file():
-        raise _refuse(422, node, field, f"no texture named {name!r} in the texture folder")
+        raise refuse(422, f"no {noun} named {name!r} in the texture folder")
     size = path.stat().st_size
-    if size > s.max_image_bytes:
-        raise _refuse(413, node, field, f"texture of {size} bytes exceeds the limit "
-                                        f"max_image_bytes = {s.max_image_bytes}")
+    if size > limit[1]:
+        raise refuse(413, f"{noun} of {size} bytes exceeds the limit {limit[0]} = {limit[1]}")
+    return path
+
+
+def resolve_texture(name: str, node: str | None, field: str, s: Settings) -> Path:
+    """The file a texture name means inside the texture folder (or an ApiError)."""
+    path = confined_file(name, "texture", lambda status, msg: _refuse(status, node, field, msg),
+                         ("max_image_bytes", s.max_image_bytes), s,
+                         "embed the image as a data: URI")
+    size = path.stat().st_size
     with path.open("rb") as f:
         head = f.read(min(size, 1 << 20))
     _check_header(head, node, field, s)

@@ -22,12 +22,11 @@ from __future__ import annotations
 import base64
 import dataclasses
 import hashlib
-import os
 import re
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 
 from texgraph.core.errors import Problem
 from texgraph.images.imageio import describe_source
@@ -35,6 +34,7 @@ from texgraph.renderer.meshdata import MeshData, MeshError
 from texgraph.resources import data_dir
 
 from .errors import ApiError
+from .images import confined_file
 from .settings import Settings
 
 FORMATS = ("obj", "glb", "gltf", "ply")
@@ -244,32 +244,13 @@ def _unknown(source: str) -> ApiError:
 
 def _confine(name: str, s: Settings) -> None:
     """The checks of server/images.py resolve_texture, for a mesh file name."""
-    if s.textures is None:
-        raise ApiError(422, "invalid mesh", Problem(None, FIELD, (
-            f"file name {name!r} refused: this server has no texture folder; upload the mesh "
-            "with POST /api/meshes and use its id, or embed it as a data: URI")))
-    bad = ("\\" in name or "\x00" in name or name.startswith(("/", "~"))
-           or re.match(r"^[A-Za-z]:", name) is not None or ".." in PurePosixPath(name).parts)
-    try:
-        os.fsencode(name)
-    except UnicodeEncodeError:
-        bad = True
-    path = None
-    if not bad:
-        path = (s.textures / name).resolve()
-        bad = not path.is_relative_to(s.textures)
-    if bad or path is None:
-        raise ApiError(422, "invalid mesh", Problem(None, FIELD, (
-            f"mesh name {name!r} refused: names are relative to the server's texture folder "
-            "and may not leave it")))
-    if not path.is_file():
-        raise ApiError(422, "invalid mesh", Problem(None, FIELD, (
-            f"no mesh named {name!r} in the texture folder")))
-    size = path.stat().st_size
-    if size > s.max_mesh_bytes:
-        raise ApiError(413, "mesh too large", Problem(None, FIELD, (
-            f"mesh {name!r} of {size} bytes exceeds the limit max_mesh_bytes = "
-            f"{s.max_mesh_bytes}")))
+    def refuse(status: int, message: str) -> ApiError:
+        return ApiError(status, "mesh too large" if status == 413 else "invalid mesh",
+                        Problem(None, FIELD, message))
+
+    confined_file(name, "mesh", refuse, ("max_mesh_bytes", s.max_mesh_bytes), s,
+                  "upload the mesh with POST /api/meshes and use its id, or embed it as a "
+                  "data: URI")
 
 
 def _check_uri(uri: str, s: Settings) -> None:

@@ -8,7 +8,8 @@ after a light-only scene edit.
 Part 3 (meshes): primary visibility of uv-sphere meshes (100k, 1M triangles) at 512 x 512
 rays, the numba BVH against Embree (embreex, when installed): build and cast times; a 100k
 mesh against the analytic sphere (warm marble, light-only edit, camera edit with a constant
-material); a 1M mesh written as .glb, then loaded, its BVH built and the first preview.
+material); a 1M mesh written as .glb, then loaded (stage by stage), its BVH built and the
+first preview; the same mesh written as .obj, loaded and its BVH built.
 
     python bench/render.py [--meshes] [graph.json ...]   (default: examples/*.json;
         --meshes: part 3 only; TEXGRAPH_THREADS bounds the kernel threads)
@@ -289,8 +290,6 @@ def _visibility(md, rays, show=True):
 
 
 def part3():
-    import tempfile
-
     from texgraph.renderer import meshpass
     from texgraph.renderer.camera import setup_camera
     from texgraph.renderer.scene import Mesh
@@ -337,31 +336,87 @@ def part3():
         _row(f"sphere: {name}", a)
         _row(f"mesh 100k: {name}", b, f"x{b['total'] / a['total']:.2f}")
 
+    _mesh_files(meshes["1M"], scene, marble)
+
+
+class _StageTimes:
+    """Seconds spent in some functions of a module while active (wrapped, then restored):
+    the loader's own stages, timed inside a real load."""
+
+    def __init__(self, module, names):
+        self.module, self.names, self.times = module, names, {}
+
+    def __enter__(self):
+        self.saved = {n: getattr(self.module, n) for n in self.names}
+        for n, fn in self.saved.items():
+            def timed(*a, _fn=fn, _n=n, **k):
+                t0 = time.perf_counter()
+                try:
+                    return _fn(*a, **k)
+                finally:
+                    self.times[_n] = self.times.get(_n, 0.0) + time.perf_counter() - t0
+            setattr(self.module, n, timed)
+        return self.times
+
+    def __exit__(self, *exc):
+        for n, fn in self.saved.items():
+            setattr(self.module, n, fn)
+
+
+def _load_once(folder, name):
+    """One cold load + BVH build of ``folder/name``: stage seconds."""
     from texgraph.renderer import mesh as mesh_io
+    from texgraph.renderer import meshpass
 
-    md = meshes["1M"]
-    import trimesh
-
-    with tempfile.TemporaryDirectory() as folder:
-        trimesh.Trimesh(md.positions, md.faces, vertex_normals=md.normals, process=False,
-                        visual=trimesh.visual.TextureVisuals(uv=md.uv)).export(
-                            str(Path(folder) / "sphere.glb"))
-        mesh_io.clear_cache()
-        meshpass._ACCEL.clear()
-        geometry = load_scene({"geometry": {"type": "mesh", "source": "sphere.glb"}},
-                              base_dir=folder).geometry
+    mesh_io.clear_cache()
+    meshpass._ACCEL.clear()
+    geometry = load_scene({"geometry": {"type": "mesh", "source": name}},
+                          base_dir=folder).geometry
+    stages = ("_resolve", "_parse_gltf", "_parse_obj", "generate_tangents")
+    with _StageTimes(mesh_io, stages) as inner:
         t0 = time.perf_counter()
         loaded = meshpass.mesh_data(geometry)
         t1 = time.perf_counter()
-        meshpass.accel(loaded)
-        t2 = time.perf_counter()
+    meshpass.accel(loaded)
+    t2 = time.perf_counter()
+    load, tangents = t1 - t0, inner.get("generate_tangents", 0.0)
+    parse = inner.get("_parse_gltf", 0.0) + inner.get("_parse_obj", 0.0)
+    return loaded, geometry, {
+        "read+hash": inner["_resolve"], "parse": parse, "tangents": tangents,
+        "checks": load - inner["_resolve"] - parse - tangents,
+        "load": load, "bvh": t2 - t1, "load+bvh": t2 - t0}
+
+
+def _mesh_files(md, scene, marble):
+    """The 1M mesh written as .glb (median of 3 cold loads) and as .obj (one load): stage
+    times of the loader (read + sha256, trimesh's parse, MikkTSpace tangents, the other
+    checks and copies), the BVH build, and the .glb's first preview."""
+    import tempfile
+
+    import trimesh
+
+    keys = ("read+hash", "parse", "tangents", "checks", "load", "bvh", "load+bvh")
+    with tempfile.TemporaryDirectory() as folder:
+        tm = trimesh.Trimesh(md.positions, md.faces, vertex_normals=md.normals, process=False,
+                             visual=trimesh.visual.TextureVisuals(uv=md.uv))
+        tm.export(str(Path(folder) / "sphere.glb"))
+        runs = [_load_once(folder, "sphere.glb") for _ in range(3)]
+        loaded, geometry = runs[-1][0], runs[-1][1]
+        t = {k: statistics.median(r[2][k] for r in runs) for k in keys}
+        t0 = time.perf_counter()
         _, st = render(marble, scene.model_copy(update={"geometry": geometry}), SIZE, SIZE,
                        output="srgb8", return_stats=True)
-        t3 = time.perf_counter()
-    print(f"\n1M-triangle .glb ({loaded.n_triangles} triangles, tangents: "
-          f"{loaded.tangent_source}): load {(t1 - t0) * 1e3:.0f} ms, BVH build "
-          f"{(t2 - t1) * 1e3:.0f} ms, first preview {(t3 - t2) * 1e3:.0f} ms (geometry "
-          f"{st.times['geometry'] * 1e3:.0f} ms); load + build {(t2 - t0) * 1e3:.0f} ms")
+        first = time.perf_counter() - t0
+        print(f"\n1M-triangle .glb ({loaded.n_triangles} triangles, tangents: "
+              f"{loaded.tangent_source}), median of 3 cold loads: " + ", ".join(
+                  f"{k} {t[k] * 1e3:.0f} ms" for k in keys))
+        print(f"  first preview {first * 1e3:.0f} ms (geometry {st.times['geometry'] * 1e3:.0f} "
+              "ms)")
+        (Path(folder) / "sphere.obj").write_text(trimesh.exchange.obj.export_obj(
+            tm, include_normals=True, include_texture=True, write_texture=False))
+        loaded, _, t = _load_once(folder, "sphere.obj")
+        print(f"1M-triangle .obj ({loaded.n_triangles} triangles, one load): " + ", ".join(
+            f"{k} {t[k] * 1e3:.0f} ms" for k in keys))
 
 
 if __name__ == "__main__":

@@ -530,3 +530,58 @@ def test_generated_tangents_match_the_mikktspace_reference(root):
     mirror = load_mesh("mirror.obj")
     assert mirror.n_vertices == 8  # the two vertices on the mirror line split
     assert sorted(mirror.tangents[:, 3]) == [-1] * 4 + [1] * 4
+
+
+def test_tangents_where_the_uv_gives_no_direction(root):
+    """A triangle with zero uv area (vertex 5's vt on the edge 2-3 in uv) takes the
+    orientation of the triangles around it instead of splitting its vertices; vertex 5, used
+    by that triangle only, has no uv gradient and gets a unit tangent across its normal."""
+    (root / "flat_uv.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0.5 0\n"
+        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvt 1 0.5\nvn 0 0 1\n"
+        "f 1/1/1 2/2/1 3/3/1 4/4/1\nf 2/2/1 5/5/1 3/3/1\n")
+    m = load_mesh("flat_uv.obj", normalize=False)
+    assert m.tangent_source == "mikktspace" and m.n_vertices == 5 and m.n_triangles == 3
+    assert np.allclose(m.tangents, [1, 0, 0, 1])
+
+
+def test_generated_tangents_split_over_threads_match_the_reference(root, monkeypatch):
+    """A mesh large enough for the tangent kernel to run in chunks on the kernel thread pool
+    (> 8192 triangles): the same tangents as on one thread, within 1e-5 of the reference."""
+    (root / "big.obj").write_text(uv_sphere_obj(160, 34))
+    m = load_mesh("big.obj")
+    assert m.n_triangles > 8192 and m.tangent_source == "mikktspace"
+    ref = mikktspace_reference(m)
+    assert np.abs(ref[..., :3] - m.tangents[m.faces][..., :3]).max() < 1e-5
+    assert np.array_equal(ref[..., 3], m.tangents[m.faces][..., 3])
+    meshio.clear_cache()
+    monkeypatch.setenv("TEXGRAPH_THREADS", "1")
+    one = load_mesh("big.obj")
+    assert one is not m and np.array_equal(one.tangents, m.tangents)
+    assert np.array_equal(one.faces, m.faces)
+
+
+def test_loader_kernels_see_one_array_type_whatever_the_file(root):
+    """Float64 (PLY) / float32 (glTF) vertices, int32 / uint16 indices: the loader hands its
+    kernels C-contiguous writeable float64 / int64 arrays, so no file compiles a kernel
+    signature that the OBJ meshes of the warm-up did not."""
+    from texgraph.kernels import tangents as kernels
+
+    (root / "all.obj").write_text(POLY_OBJ)
+    (root / "vt.obj").write_text(strip(POLY_OBJ, "vt"))
+    for name in ("all.obj", "vt.obj"):  # with and without normals
+        load_mesh(name)
+    before = {k: len(getattr(kernels, k).signatures) for k in dir(kernels)
+              if hasattr(getattr(kernels, k), "signatures")}
+    header = ("ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty double x\n"
+              "property double y\nproperty double z\nproperty float s\nproperty float t\n"
+              "element face 2\nproperty list uchar int vertex_indices\nend_header\n")
+    verts = [(0, 0, 0, 0, 0), (1, 0, 0, 1, 0), (1, 1, 0, 1, 1), (0, 1, 0, 0, 1)]
+    (root / "d.ply").write_bytes(header.encode() + b"".join(struct.pack("<3d2f", *v)
+                                                            for v in verts)
+                                 + struct.pack("<B3iB3i", 3, 0, 1, 2, 3, 0, 2, 3))
+    write_gltf(root / "q.glb", [("q", [TRI])])  # float32, uint16 indices
+    assert load_mesh("d.ply").tangent_source == "mikktspace"
+    assert load_mesh("q.glb").tangent_source == "mikktspace"
+    after = {k: len(getattr(kernels, k).signatures) for k in before}
+    assert after == before

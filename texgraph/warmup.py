@@ -159,15 +159,21 @@ def scene_jobs(images: list[str] | None = None) -> list[Job]:
                         {"environment": env}))
     jobs.append(Job("render supersampled", material, True, None, supersample=2))
     jobs.append(Job("render normal map", bumpless, True, {"bump_step": 0.01}))
-    jobs.append(Job("render mesh", material, True, {"geometry": {"type": "mesh",
-                                                                 "source": _QUAD_OBJ}}))
+    for label, source in (("", _QUAD_OBJ), (" without normals", _FLAT_QUAD_OBJ)):
+        jobs.append(Job(f"render mesh{label}", material, True,
+                        {"geometry": {"type": "mesh", "source": source}}))
     return jobs
 
 
-# A two-triangle quad with uv and normals: the mesh path's kernels (BVH build and traversal)
-_QUAD_OBJ = "data:model/obj;base64," + base64.b64encode(
-    b"v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
-    b"f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n").decode("ascii")
+def _obj_uri(text: bytes) -> str:
+    return "data:model/obj;base64," + base64.b64encode(text).decode("ascii")
+
+
+# A two-triangle quad with uv and normals: the mesh path's kernels (loader checks, MikkTSpace
+# tangents, BVH build and traversal); without vn, the smooth normals the tangents then need
+_QUAD = b"v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+_QUAD_OBJ = _obj_uri(_QUAD + b"vn 0 0 1\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
+_FLAT_QUAD_OBJ = _obj_uri(_QUAD + b"f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
 
 
 def _cross_uri() -> str:

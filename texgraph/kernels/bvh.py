@@ -49,9 +49,9 @@ _INFLATE = 2.0 ** -20
 
 
 @njit(cache=True, nogil=True)
-def _tri_boxes(pos, faces, box):
-    """box[f] = (min xyz, max xyz, centroid of the box xyz) of triangle f."""
-    for f in range(faces.shape[0]):
+def _tri_boxes(lo, hi, pos, faces, box):
+    """box[f] = (min xyz, max xyz, centroid of the box xyz) of triangle f, f in [lo, hi)."""
+    for f in range(lo, hi):
         for k in range(3):
             a = pos[faces[f, 0], k]
             b = pos[faces[f, 1], k]
@@ -71,34 +71,26 @@ def _area(box):
     return dx * dy + dy * dz + dz * dx
 
 
-@njit(cache=True, nogil=True)
-def _empty(boxes):
-    """Reset consecutive (min xyz, max xyz) boxes to empty."""
-    for g in range(0, boxes.shape[0], 6):
-        boxes[g:g + 3] = 1e300
-        boxes[g + 3:g + 6] = -1e300
-
-
-@njit(cache=True, nogil=True)
-def _grow(dst, src):
-    """Consecutive boxes of dst grown by those of src."""
-    for g in range(0, dst.shape[0], 6):
+@njit(forceinline=True, nogil=True)
+def _union(a, i, b, j, out, m):
+    """out[m] = a[i] grown by b[j]: rows of two (min xyz, max xyz) boxes (12 values)."""
+    for g in (0, 6):
         for k in range(g, g + 3):
-            dst[k] = min(dst[k], src[k])
-            dst[3 + k] = max(dst[3 + k], src[3 + k])
+            out[m, k] = min(a[i, k], b[j, k])
+            out[m, k + 3] = max(a[i, k + 3], b[j, k + 3])
 
 
 @njit(cache=True, nogil=True)
-def _range_boxes(box, order, lo, hi, out):
-    """out[:6] = box of the triangles lo..hi-1, out[6:] = box of their centroids."""
-    _empty(out)
+def _range_boxes(box, lo, hi, out):
+    """out[:6] = box of the triangles in rows lo..hi-1 of box, out[6:] = box of their
+    centroids."""
+    out[0:3], out[3:6], out[6:9], out[9:12] = 1e300, -1e300, 1e300, -1e300
     for j in range(lo, hi):
-        f = order[j]
         for k in range(3):
-            out[k] = min(out[k], box[f, k])
-            out[3 + k] = max(out[3 + k], box[f, 3 + k])
-            out[6 + k] = min(out[6 + k], box[f, 6 + k])
-            out[9 + k] = max(out[9 + k], box[f, 6 + k])
+            out[k] = min(out[k], box[j, k])
+            out[3 + k] = max(out[3 + k], box[j, 3 + k])
+            out[6 + k] = min(out[6 + k], box[j, 6 + k])
+            out[9 + k] = max(out[9 + k], box[j, 6 + k])
 
 
 @njit(cache=True, nogil=True)
@@ -107,19 +99,20 @@ def _build(box, order, bounds, child, count, root, lo0, hi0, depth0, next_node, 
     descendants taking node slots from ``next_node`` on; returns the next free slot. A node
     at ``stop_depth`` that would split is left pending: count = -(its triangle count),
     child = its first entry (build_bvh builds those subtrees in parallel). ``box`` is
-    (F, 9): triangle box min, max and box centre. Each stack entry carries its node's
-    triangle box and centroid box, taken from the parent's bins."""
+    (F, 9): triangle box min, max and box centre, row j for triangle order[j] (the
+    partition moves both, so the passes over a node read its rows in sequence). Each stack
+    entry carries its node's triangle box and centroid box, taken from the parent's bins."""
     size = MAX_DEPTH + 2
     st = np.empty((size, 4), np.int64)  # node, lo, hi, depth
     st_box = np.empty((size, 12))  # triangle box, centroid box
-    bins = np.empty((BINS, 12))
+    bins = np.empty((BINS, 12))  # triangle box, centroid box of each bin
     bin_n = np.empty(BINS, np.int64)
-    right = np.empty((BINS, 12))
+    lbox = np.empty((BINS, 12))  # boxes of bins [0, i] ...
+    left_n = np.empty(BINS, np.int64)
+    rbox = np.empty((BINS, 12))  # ... and of bins [i, nb)
     right_n = np.empty(BINS, np.int64)
-    acc = np.empty(12)
-    best_box = np.empty(12)
     st[0, 0], st[0, 1], st[0, 2], st[0, 3] = root, lo0, hi0, depth0
-    _range_boxes(box, order, lo0, hi0, st_box[0])
+    _range_boxes(box, lo0, hi0, st_box[0])
     sp = 1
     n_nodes = next_node
     while sp > 0:
@@ -150,57 +143,56 @@ def _build(box, order, bounds, child, count, root, lo0, hi0, depth0, next_node, 
             base = c[axis]
             for i in range(nb):
                 bin_n[i] = 0
-                _empty(bins[i])
+                for k in range(3):
+                    bins[i, k], bins[i, 3 + k], bins[i, 6 + k], bins[i, 9 + k] = (
+                        1e300, -1e300, 1e300, -1e300)
             for j in range(lo, hi):
-                f = order[j]
-                i = min(int((box[f, 6 + axis] - base) * scale), nb - 1)
+                i = min(int((box[j, 6 + axis] - base) * scale), nb - 1)
                 bin_n[i] += 1
                 for k in range(3):
-                    bins[i, k] = min(bins[i, k], box[f, k])
-                    bins[i, 3 + k] = max(bins[i, 3 + k], box[f, 3 + k])
-                    bins[i, 6 + k] = min(bins[i, 6 + k], box[f, 6 + k])
-                    bins[i, 9 + k] = max(bins[i, 9 + k], box[f, 6 + k])
-            _empty(acc)
-            acc_n = 0
-            for i in range(nb - 1, 0, -1):  # right side of split i: bins [i, nb)
-                _grow(acc, bins[i])
-                acc_n += bin_n[i]
-                right[i] = acc
-                right_n[i] = acc_n
-            _empty(acc)
-            acc_n = 0
+                    bins[i, k] = min(bins[i, k], box[j, k])
+                    bins[i, 3 + k] = max(bins[i, 3 + k], box[j, 3 + k])
+                    bins[i, 6 + k] = min(bins[i, 6 + k], box[j, 6 + k])
+                    bins[i, 9 + k] = max(bins[i, 9 + k], box[j, 6 + k])
+            for k in range(12):
+                lbox[0, k], rbox[nb - 1, k] = bins[0, k], bins[nb - 1, k]
+            left_n[0], right_n[nb - 1] = bin_n[0], bin_n[nb - 1]
+            for i in range(1, nb):
+                _union(lbox, i - 1, bins, i, lbox, i)
+                left_n[i] = left_n[i - 1] + bin_n[i]
+                _union(rbox, nb - i, bins, nb - 1 - i, rbox, nb - 1 - i)
+                right_n[nb - 1 - i] = right_n[nb - i] + bin_n[nb - 1 - i]
             best, best_i = 1e308, -1
-            for i in range(1, nb):  # left side: bins [0, i)
-                _grow(acc, bins[i - 1])
-                acc_n += bin_n[i - 1]
-                if acc_n == 0 or right_n[i] == 0:
+            for i in range(1, nb):  # split i: bins [0, i) left, [i, nb) right
+                if left_n[i - 1] == 0 or right_n[i] == 0:
                     continue
-                cost = _area(acc[:6]) * acc_n + _area(right[i, :6]) * right_n[i]
+                cost = _area(lbox[i - 1]) * left_n[i - 1] + _area(rbox[i]) * right_n[i]
                 if cost < best:
                     best, best_i = cost, i
-                    best_box[:] = acc
             if n <= LEAF_MAX and (best_i < 0 or TRAVERSAL_COST + best / max(_area(b), 1e-300) >= n):
                 child[node], count[node] = lo, n
                 continue
             if best_i > 0:
                 i, j = lo, hi - 1
                 while i <= j:  # partition: bins < best_i first
-                    if min(int((box[order[i], 6 + axis] - base) * scale), nb - 1) < best_i:
+                    if min(int((box[i, 6 + axis] - base) * scale), nb - 1) < best_i:
                         i += 1
                     else:
                         order[i], order[j] = order[j], order[i]
+                        for k in range(9):
+                            box[i, k], box[j, k] = box[j, k], box[i, k]
                         j -= 1
                 if lo < i < hi:
                     mid = i
-                    st_box[sp + 1] = best_box
-                    st_box[sp] = right[best_i]
+                    for k in range(12):
+                        st_box[sp + 1, k], st_box[sp, k] = lbox[best_i - 1, k], rbox[best_i, k]
         left = n_nodes
         n_nodes += 2
         child[node], count[node] = left, 0
         if mid < 0:  # identical centroids (or no useful split): halve the index range
             mid = (lo + hi) // 2
-            _range_boxes(box, order, mid, hi, st_box[sp])
-            _range_boxes(box, order, lo, mid, st_box[sp + 1])
+            _range_boxes(box, mid, hi, st_box[sp])
+            _range_boxes(box, lo, mid, st_box[sp + 1])
         st[sp, 0], st[sp, 1], st[sp, 2], st[sp, 3] = left + 1, mid, hi, depth + 1
         st[sp + 1, 0], st[sp + 1, 1], st[sp + 1, 2], st[sp + 1, 3] = left, lo, mid, depth + 1
         sp += 2
@@ -208,8 +200,9 @@ def _build(box, order, bounds, child, count, root, lo0, hi0, depth0, next_node, 
 
 
 @njit(cache=True, nogil=True)
-def _gather(pos, faces, order, tris):
-    for j in range(order.shape[0]):
+def _gather(lo, hi, pos, faces, order, tris):
+    """tris[j] = the vertices of triangle order[j], j in [lo, hi)."""
+    for j in range(lo, hi):
         f = order[j]
         for a in range(3):
             for k in range(3):
@@ -246,7 +239,7 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     if n == 0:
         raise ValueError("a BVH needs at least one triangle")
     box = np.empty((n, 9))
-    _tri_boxes(pos, fc, box)
+    run(_tri_boxes, n, pos, fc, box)
     order = np.arange(n, dtype=np.int32)
     workers = threads()
     top = min(6, max(1, workers * 4 - 1).bit_length()) if n >= PARALLEL_MIN else MAX_DEPTH
@@ -261,7 +254,7 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     else:
         bounds, child, count = bounds[:m].copy(), child[:m].copy(), count[:m].copy()
     tris = np.empty((n, 9), np.float32)
-    _gather(pos, fc, order, tris)
+    run(_gather, n, pos, fc, order, tris)
     return BVH(bounds, child, count, order, tris)
 
 

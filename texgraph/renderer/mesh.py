@@ -52,6 +52,8 @@ import numpy as np
 
 from texgraph.core import diagnostics
 from texgraph.images.imageio import describe_source, file_identity
+from texgraph.kernels.parallel import run
+from texgraph.kernels.tangents import degenerate_kernel
 from texgraph.renderer.meshdata import MeshData, MeshError
 from texgraph.renderer.meshfile import (
     FORMATS,
@@ -148,18 +150,19 @@ def _assemble(parts: list, label: str, warnings: list) -> list:
         raise MeshError(f"mesh {label}: contains no triangles")
     cols, base = [[], [], [], [], []], 0
     for vertices, f, *attrs in parts:
-        v, f = np.asarray(vertices, np.float64).reshape(-1, 3), np.asarray(f).reshape(-1, 3)
+        v = _own(np.asarray(vertices, np.float64).reshape(-1, 3))
+        f = _own(np.asarray(f).reshape(-1, 3).astype(np.int64, copy=False))
         if f.size and (f.min() < 0 or f.max() >= len(v)):
             raise MeshError(f"mesh {label}: triangle indices out of range (0..{len(v) - 1})")
         for k, (a, width) in enumerate(zip(attrs, (2, 3, 4), strict=True)):
             if a is not None and np.shape(a) != (len(v), width):
                 raise MeshError(f"mesh {label}: {('uv', 'normals', 'tangents')[k]} do not "
                                 "match the vertices")
-            cols[2 + k].append(None if a is None else np.asarray(a, np.float64))
+            cols[2 + k].append(None if a is None else _own(np.asarray(a, np.float64)))
         cols[0].append(v)
-        cols[1].append(f.astype(np.int64) + base)
+        cols[1].append(f + base if base else f)
         base += len(v)
-    out = [np.vstack(cols[0]), np.vstack(cols[1])]
+    out = [_stack(cols[0]), _stack(cols[1])]
     for k, what in ((2, "uv"), (3, "normals"), (4, "tangents")):
         missing = [a is None for a in cols[k]]
         if all(missing) or (k == 4 and any(missing)):
@@ -172,11 +175,21 @@ def _assemble(parts: list, label: str, warnings: list) -> list:
             warnings.append(f"{what} missing in part of the mesh "
                             f"({'set to 0' if k == 2 else 'computed'} there)")
         bases = np.cumsum([0] + [len(v) for v in cols[0]])
-        out.append(np.vstack([a if a is not None else np.zeros((len(v), 2)) if k == 2
-                              else _smooth_normals(v, f - off)
-                              for a, v, f, off in zip(cols[k], cols[0], cols[1], bases,
-                                                      strict=False)]))
+        out.append(_stack([a if a is not None else np.zeros((len(v), 2)) if k == 2
+                           else _smooth_normals(v, f - off)
+                           for a, v, f, off in zip(cols[k], cols[0], cols[1], bases,
+                                                   strict=False)]))
     return out
+
+
+def _stack(arrays: list) -> np.ndarray:
+    return arrays[0] if len(arrays) == 1 else np.vstack(arrays)  # one part: no copy
+
+
+def _own(a: np.ndarray) -> np.ndarray:
+    """``a`` C-contiguous and writeable (a copy only if it is not): the kernels are compiled
+    for such arrays, and a read-only view of the file's bytes would need another signature."""
+    return np.require(a, requirements="CW")
 
 
 def _build(parts: list, label: str, name: str, digest: str, normalize: bool, max_tri: int,
@@ -185,16 +198,13 @@ def _build(parts: list, label: str, name: str, digest: str, normalize: bool, max
     if not len(faces) or len(faces) > max_tri:
         raise MeshError(f"mesh {label}: " + (f"{len(faces)} triangles exceed the limit of "
                                              f"{max_tri}" if len(faces) else "no triangles"))
-    finite = np.isfinite(positions).all(axis=1)
-    if not finite.all():
-        raise MeshError(f"mesh {label}: {int((~finite).sum())} vertex position(s) are NaN or "
-                        "infinite")
+    if not np.isfinite(positions).all():
+        bad = int((~np.isfinite(positions).all(axis=1)).sum())
+        raise MeshError(f"mesh {label}: {bad} vertex position(s) are NaN or infinite")
     if uv is not None and not np.isfinite(uv).all():
         raise MeshError(f"mesh {label}: texture coordinates are NaN or infinite")
-    p = positions[faces]
-    e1, e2, e3 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 2] - p[:, 1]
-    size2 = np.max([_dot(e, e) for e in (e1, e2, e3)], axis=0)
-    degenerate = _unit(np.cross(e1, e2))[1] <= 1e-12 * size2  # |e1 x e2| <= 1e-12 |e|max^2
+    degenerate = np.empty(len(faces), bool)  # |e1 x e2| <= 1e-12 |e|max^2
+    run(degenerate_kernel, len(faces), positions, faces, degenerate)
     if degenerate.all():
         raise MeshError(f"mesh {label}: all {len(faces)} triangles are degenerate (zero area)")
     if degenerate.any():
@@ -208,7 +218,9 @@ def _build(parts: list, label: str, name: str, digest: str, normalize: bool, max
         positions, uv, normals, tangents = (None if a is None else a[keep]
                                             for a in (positions, uv, normals, tangents))
     if normals is not None:
-        normals, length = _unit(np.nan_to_num(normals, nan=0.0, posinf=0.0, neginf=0.0))
+        if not np.isfinite(normals).all():
+            normals = np.nan_to_num(normals, nan=0.0, posinf=0.0, neginf=0.0)
+        normals, length = _unit(normals)
         bad = ~(length > 1e-20) | ~np.isfinite(length)
         if bad.any():
             normals[bad] = _smooth_normals(positions, faces)[bad]
@@ -226,13 +238,17 @@ def _build(parts: list, label: str, name: str, digest: str, normalize: bool, max
     offset, scale = np.zeros(3), 1.0
     if normalize:
         offset = (positions.min(axis=0) + positions.max(axis=0)) / 2.0
-        scale = 1.0 / float(np.sqrt(_dot(positions - offset, positions - offset).max()))
-        positions = (positions - offset) * scale
+        positions = positions - offset
+        scale = 1.0 / float(np.sqrt(_dot(positions, positions).max()))
+        positions *= scale
     if tangents is None and uv is not None:
         n = normals if normals is not None else _smooth_normals(positions, faces)
         tangents, faces, split = generate_tangents(positions, faces, n, uv)
-        positions, uv = positions[split], uv[split]
-        normals = None if normals is None else normals[split]
+        identity = len(split) == len(positions) and bool(
+            (split == np.arange(len(split))).all())
+        if not identity:  # (an unused vertex plus a split one also keeps the count)
+            positions, uv = positions[split], uv[split]
+            normals = None if normals is None else normals[split]
         source = "mikktspace"
     arrays = [positions, np.asarray(faces, np.int32), uv, normals, tangents]
     for a in arrays:

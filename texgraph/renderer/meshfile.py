@@ -185,6 +185,17 @@ def _parts_from(geometry: dict) -> list:
     return parts
 
 
+class _Text:
+    """A read-only text file over a str, without a copy."""
+
+    def __init__(self, text: str) -> None:
+        self._text = text
+
+    def read(self) -> str:
+        text, self._text = self._text, ""
+        return text
+
+
 def _parse_obj(data: bytes, label: str, max_tri: int) -> list:
     from trimesh.exchange.obj import load_obj
     if b"\0" in data:
@@ -193,8 +204,9 @@ def _parse_obj(data: bytes, label: str, max_tri: int) -> list:
     if lines > max_tri:
         raise MeshError(f"mesh {label}: {lines} faces exceed the limit of {max_tri} triangles")
     try:
-        text = io.StringIO(data.decode("utf-8", "replace"))
-        parts = _parts_from(load_obj(text, skip_materials=True).get("geometry", {}))
+        text = data.decode("utf-8", "replace")
+        # load_obj only read()s its file: a StringIO of 100 MB costs seconds to read back
+        parts = _parts_from(load_obj(_Text(text), skip_materials=True).get("geometry", {}))
     except IndexError:
         raise MeshError(f"mesh {label}: a face's vertex index is out of range") from None
     for regex, at, what in ((_OBJ_FACE_VT, 2, "texture (vt)"), (_OBJ_FACE_VN, 3, "normal (vn)")):

@@ -585,3 +585,25 @@ def test_loader_kernels_see_one_array_type_whatever_the_file(root):
     assert load_mesh("q.glb").tangent_source == "mikktspace"
     after = {k: len(getattr(kernels, k).signatures) for k in before}
     assert after == before
+
+
+def test_unused_vertices_and_uv_splits_keep_every_triangle_in_place():
+    """Unused vertices (dropped by the loader) and two vertices split by MikkTSpace (the
+    second triangle's uv are mirrored): the triangles still sit where the file puts them."""
+    import io
+
+    import trimesh
+
+    from texgraph.renderer.mesh import MeshCache
+
+    p = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [5, 5, 5], [6, 6, 6]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    uv = np.array([[0, 0], [1, 0], [1, 1], [2, 0], [0, 0], [0, 0]], float)
+    m = trimesh.Trimesh(p, f, process=False, vertex_normals=np.tile([0, 0, 1.0], (6, 1)),
+                        visual=trimesh.visual.TextureVisuals(uv=uv))
+    buf = io.BytesIO()
+    m.export(buf, file_type="glb")
+    src = "data:model/gltf-binary;base64," + base64.b64encode(buf.getvalue()).decode()
+    md, _ = load_mesh_report(src, normalize=False, cache=MeshCache(0))
+    assert md.tangent_source == "mikktspace" and md.n_vertices == 6
+    assert np.array_equal(md.positions[md.faces], p[f])

@@ -4,4 +4,5 @@ import sys
 
 from texgraph.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # spawned worker processes (Dask's LocalCluster) import this too
+    sys.exit(main())

@@ -184,3 +184,17 @@ def test_a_worker_killed_mid_bake_loses_no_tile(tmp_path):
     whole = texgraph.bake(texgraph.load(GRAPH), 256, 256)
     for ch, arr in whole.items():
         assert np.array_equal(zarr.open_array(str(tmp_path / f"{ch}.zarr"))[:], arr), ch
+
+
+def test_errors_survive_the_trip_from_a_worker():
+    import pickle
+
+    from texgraph.core.errors import EvaluationError, GraphError, Problem
+
+    g = pickle.loads(pickle.dumps(GraphError([Problem("n", "params.scale", "too big")])))
+    assert str(g) == "node 'n': params.scale: too big" and g.problems[0].node == "n"
+    e = pickle.loads(pickle.dumps(EvaluationError("img", "image", "no such file",
+                                                  "params.source")))
+    assert (e.node, e.node_type, e.field, e.message) == ("img", "image", "params.source",
+                                                         "no such file")
+    assert str(e) == "node 'img' (image): params.source: no such file"

@@ -1,5 +1,5 @@
-"""The ``texgraph`` command: bake, render, export, validate, examples, nodes, schema, warmup,
-serve.
+"""The ``texgraph`` command: bake, batch, render, export, validate, examples, nodes, schema,
+warmup, serve.
 
 Exit codes (docs/cli.md): 0 success; 1 invalid input or failed work (a graph or scene that
 does not validate, an unreadable file, a node that fails to evaluate); 2 usage (unknown
@@ -20,55 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from texgraph.cli import tiled
+from texgraph.cli import batch, tiled
+from texgraph.cli.common import MAX_SIDE, Output, graph_args, load_graph, parse_size, whole_size
 from texgraph.core.errors import EvaluationError, GraphError
 from texgraph.images.maps import encode_channel
-
-MAX_SIDE = 16384  # one bake in one process; --tile goes up to TILED_MAX_SIDE
-TILED_MAX_SIDE = 1 << 20
-
-
-def _size(text: str) -> tuple[int, int]:
-    w, _, h = text.lower().partition("x")
-    try:
-        width, height = int(w), int(h or w)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size must be N or WxH, got {text!r}") from None
-    if not (1 <= width <= TILED_MAX_SIDE and 1 <= height <= TILED_MAX_SIDE):
-        raise argparse.ArgumentTypeError(f"size must be between 1 and {TILED_MAX_SIDE}")
-    return width, height
-
-
-class Output:
-    """What a command reports: human lines on stdout (not in ``--json`` mode), warnings on
-    stderr, and the fields of the JSON summary."""
-
-    def __init__(self, command: str, as_json: bool):
-        self.as_json = as_json
-        self.summary: dict = {"ok": True, "command": command}
-        self.warnings: list[str] = []
-
-    def say(self, text: str) -> None:
-        if not self.as_json:
-            print(text)
-
-    def warn(self, text: str) -> None:
-        if text not in self.warnings:
-            self.warnings.append(text)
-            print(f"warning: {text}", file=sys.stderr)
-
-
-def _load_graph(args, out: Output):
-    """The graph named by the GRAPH argument or ``--example NAME`` (its warnings reach the
-    output through the stats of a bake or render, or ``validate``)."""
-    from texgraph import api
-    from texgraph.resources import example_path
-
-    source = example_path(args.example) if args.example else args.graph
-    graph = api.load(source)
-    out.summary["graph"] = {"name": graph.name, "source": str(source),
-                            "nodes": len(graph.nodes), "channels": list(graph.outputs)}
-    return graph
 
 
 def cmd_bake(args, out: Output) -> int:
@@ -76,7 +31,7 @@ def cmd_bake(args, out: Output) -> int:
     from texgraph.core.fileio import write_atomic, write_text_atomic
     from texgraph.images import imageio
 
-    graph = _load_graph(args, out)
+    graph = load_graph(args, out)
     if tiled.wanted(args):
         return tiled.cmd_bake_tiled(args, out, graph)
     width, height = args.size
@@ -135,7 +90,7 @@ def cmd_render(args, out: Output) -> int:
     from texgraph import api
     from texgraph.images import imageio
 
-    graph = _load_graph(args, out)
+    graph = load_graph(args, out)
     scene = _scene(args)
     width, height = args.size
     path = Path(args.output)
@@ -170,7 +125,7 @@ def cmd_export(args, out: Output) -> int:
     from texgraph.export import SUFFIX, export
     from texgraph.export.textures import file_stem
 
-    graph = _load_graph(args, out)
+    graph = load_graph(args, out)
     width, height = args.size
     if width != height:
         raise ValueError(f"export textures are square: give --size N, got {width}x{height}")
@@ -189,7 +144,7 @@ def cmd_export(args, out: Output) -> int:
 
 
 def cmd_validate(args, out: Output) -> int:
-    graph = _load_graph(args, out)
+    graph = load_graph(args, out)
     for w in graph.warnings:
         out.warn(str(w))
     source = out.summary["graph"]["source"]
@@ -288,12 +243,6 @@ class _Version(argparse.Action):
         parser.exit(0)
 
 
-def _graph_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("graph", nargs="?", help="a texgraph/1 JSON file")
-    p.add_argument("--example", metavar="NAME", help="a shipped example instead of GRAPH "
-                   "(see `texgraph examples`)")
-
-
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
@@ -306,8 +255,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="print the version, the kernel cache folder and the plugins")
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("bake", parents=[common], help="bake a graph's channels to PNG files")
-    _graph_args(b)
-    b.add_argument("--size", type=_size, default=(1024, 1024), help="N or WxH (default 1024)")
+    graph_args(b)
+    b.add_argument("--size", type=parse_size, default=(1024, 1024),
+                   help="N or WxH (default 1024; above 16384 with --tile)")
     b.add_argument("--time", type=float, default=0.0, help="seconds (animated graphs)")
     b.add_argument("--channels", help="comma-separated channels (default: those the graph sets)")
     b.add_argument("--supersample", type=int, default=1, metavar="N",
@@ -316,12 +266,13 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--npy", action="store_true", help="also write float32 .npy per channel")
     tiled.add_arguments(b)
     b.set_defaults(fn=cmd_bake)
+    batch.add_parser(sub, common)
     r = sub.add_parser("render", parents=[common],
                        help="render a Phong preview (PNG, or GIF/APNG with --frames)")
-    _graph_args(r)
+    graph_args(r)
     r.add_argument("--scene", help="a scene JSON file (default: a lit sphere)")
     r.add_argument("--mesh", help="preview on this OBJ / glTF / PLY mesh (docs/scene.md)")
-    r.add_argument("--size", type=_size, default=(512, 512))
+    r.add_argument("--size", type=whole_size, default=(512, 512))
     r.add_argument("--time", type=float, default=0.0)
     r.add_argument("--model", choices=("phong", "blinn-phong"))
     r.add_argument("--supersample", type=int, default=1, metavar="N")
@@ -331,9 +282,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(fn=cmd_render)
     x = sub.add_parser("export", parents=[common],
                        help="export as glTF 2.0, MaterialX or a texture set (docs/export.md)")
-    _graph_args(x)
+    graph_args(x)
     x.add_argument("--format", choices=("glb", "gltf", "mtlx", "textures"), default="glb")
-    x.add_argument("--size", type=_size, default=(1024, 1024), help="texture size N (1024)")
+    x.add_argument("--size", type=whole_size, default=(1024, 1024),
+                   help="texture size N (1024)")
     x.add_argument("--time", type=float, default=0.0, help="seconds (animated graphs)")
     x.add_argument("--geometry", choices=("sphere", "plane", "cube", "torus"), default="sphere",
                    help="the glTF mesh (the preview scene's shapes)")
@@ -348,7 +300,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "the graph's name")
     x.set_defaults(fn=cmd_export)
     v = sub.add_parser("validate", parents=[common], help="check a graph file")
-    _graph_args(v)
+    graph_args(v)
     v.set_defaults(fn=cmd_validate)
     e = sub.add_parser("examples", parents=[common], help="list the shipped example graphs")
     e.set_defaults(fn=cmd_examples)

@@ -34,11 +34,11 @@ def wanted(args) -> bool:
 
 
 class Bar:
-    """tiles done / total, rate and ETA on one stderr line (a line per tenth when stderr is
-    not a terminal, e.g. a log file)."""
+    """``unit`` done / total, rate and ETA on one stderr line (a line per tenth when stderr
+    is not a terminal, e.g. a log file)."""
 
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
+    def __init__(self, enabled: bool, unit: str = "tiles"):
+        self.enabled, self.unit = enabled, unit
         self.tty = sys.stderr.isatty()
         self.last_tenth = -1
         self.last_draw = 0.0
@@ -56,7 +56,8 @@ class Bar:
         self.last_tenth, self.last_draw = tenth, now
         eta = prog.eta()
         bar = "#" * int(frac * 30)
-        text = (f"tiles {prog.done}/{prog.total} [{bar:<30}] {prog.rate():.2f} tiles/s"
+        text = (f"{self.unit} {prog.done}/{prog.total} [{bar:<30}] {prog.rate():.2f} "
+                f"{self.unit}/s"
                 f"  ETA {'?' if eta is None else f'{eta:.0f} s'}")
         end = "\n" if (not self.tty or prog.done == prog.total) else ""
         print(("\r" if self.tty else "") + text, end=end, file=sys.stderr, flush=True)

@@ -35,6 +35,9 @@ class GraphError(ValueError):
         self.problems = [problems] if isinstance(problems, Problem) else list(problems)
         super().__init__("; ".join(str(p) for p in self.problems))
 
+    def __reduce__(self):  # pickled to and from Dask workers: rebuilt from its problems
+        return (type(self), (self.problems,))
+
     def to_dict(self) -> dict:
         return {"error": "invalid graph", "problems": [p.to_dict() for p in self.problems]}
 
@@ -49,6 +52,9 @@ class EvaluationError(RuntimeError):
         self.node, self.node_type, self.field, self.message = node, node_type, field, message
         where = f"node {node!r} ({node_type}): " + (f"{field}: " if field else "")
         super().__init__(where + message)
+
+    def __reduce__(self):  # pickled to and from Dask workers
+        return (type(self), (self.node, self.node_type, self.message, self.field))
 
     def problem(self) -> Problem:
         """The failure as a Problem (node, field, message)."""

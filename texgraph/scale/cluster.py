@@ -5,8 +5,9 @@
 * ``"threads"`` (the default): a ``LocalCluster`` of one worker in this process with one
   thread per core. Tiles share this process's memory and kernel thread pool.
 * ``"processes"``: a ``LocalCluster`` of one single-thread worker process per core (each with
-  ``TEXGRAPH_THREADS=1``, so kernels do not oversubscribe the cores), on loopback, with no
-  dashboard unless ``dashboard=True``.
+  ``TEXGRAPH_THREADS=1``, so kernels do not oversubscribe the cores), on loopback.
+
+Local clusters serve their dashboard on a free port (``dashboard_link``).
 * ``"tcp://HOST:PORT"`` (or ``tls://``...): a cluster someone started (``dask scheduler``,
   ``dask worker tcp://HOST:PORT``; docs/scale.md). Connecting gives up after
   ``connect_timeout`` seconds with a ScaleError naming the address.
@@ -49,11 +50,11 @@ def require() -> None:
                          "texgraph[scale] (pip install 'texgraph[scale]')")
 
 
-def _local_cluster(kind: str, workers: int | None, dashboard: bool):
+def _local_cluster(kind: str, workers: int | None):
     from distributed import LocalCluster
 
     cores = threads()
-    address = ":0" if dashboard else None
+    address = ":0"  # a free port: clusters running side by side never fight over :8787
     if kind == "threads":
         return LocalCluster(n_workers=1, threads_per_worker=workers or cores, processes=False,
                             dashboard_address=address)  # in-process (inproc://) transport
@@ -65,7 +66,7 @@ def _local_cluster(kind: str, workers: int | None, dashboard: bool):
 
 @contextlib.contextmanager
 def connect(scheduler: str | None = None, *, workers: int | None = None,
-            connect_timeout: float = 5.0, dashboard: bool = False) -> Iterator:
+            connect_timeout: float = 5.0) -> Iterator:
     """A ``distributed.Client`` for ``scheduler`` (module doc); closed (and a local cluster
     shut down) when the block ends. ``workers``: local workers (processes) or threads."""
     require()
@@ -73,7 +74,7 @@ def connect(scheduler: str | None = None, *, workers: int | None = None,
 
     spec = scheduler or "threads"
     if spec in LOCAL:
-        cluster = _local_cluster(spec, workers, dashboard)
+        cluster = _local_cluster(spec, workers)
         try:
             with Client(cluster) as client:
                 yield client

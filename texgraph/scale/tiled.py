@@ -141,7 +141,7 @@ def bake_to_folder(graph, width: int, height: int, folder, *, tile: int = 2048,
     t0 = _now()
     rss: dict[str, int] = {}
     todo = [t for t in tiles if t.index not in done]
-    with connect(scheduler, workers=workers, dashboard=bool(note)) as client:
+    with connect(scheduler, workers=workers) as client:
         link = dashboard_link(client)
         if note and link and scheduler not in (None, "threads"):
             note(f"Dask dashboard: {link}")

@@ -238,15 +238,18 @@ def test_other_shapes_are_valid_with_a_normal_map(geometry, tmp_path):
 @pytest.mark.parametrize("kind", ["sphere", "plane", "cube", "torus"])
 def test_meshes_carry_the_preview_uv_and_frame(kind):
     """Each vertex's (u, 1 - t), normal, tangent and bitangent are the preview renderer's
-    (texgraph.renderer.geometry) at that point (the sphere poles' u is arbitrary)."""
-    from texgraph.renderer import geometry, scene
+    at that point (the sphere poles' u is arbitrary): the NumPy statement of the geometry
+    pass's frames, which tests/test_geometry_kernel.py holds the pass to."""
+    from test_geometry_kernel import shape_frame
+
+    from texgraph.renderer import scene
 
     m = mesh(kind)
     shape = {"sphere": scene.Sphere, "plane": scene.Plane, "cube": scene.Cube,
              "torus": scene.Torus}[kind]()
     p = m.positions.astype(np.float64)
     face = np.repeat(np.arange(6), len(p) // 6) if kind == "cube" else np.zeros(len(p), int)
-    _, uv, n, t, b, _, _ = geometry._surface(shape, p, face, np.zeros((1, 3)))
+    _, uv, n, t, b, _, _ = shape_frame(shape, p, face, np.zeros((1, 3)))
     keep = np.abs(m.normals[:, 1]) < 1.0 - 1e-6 if kind == "sphere" else slice(None)
     du = np.abs(uv - m.uv)[keep]
     du[:, 0] = np.minimum(du[:, 0], 1.0 - du[:, 0])  # u = 0 and u = 1 are the same seam

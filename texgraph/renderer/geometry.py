@@ -34,9 +34,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from texgraph.core.context import EvalContext
+from texgraph.kernels import shapesurface
 from texgraph.kernels.parallel import run
 from texgraph.renderer import meshpass
-from texgraph.renderer.camera import CameraSetup, rotation_matrix, setup_camera
+from texgraph.renderer.camera import CameraSetup, rotation_matrix, screen_samples, setup_camera
 from texgraph.renderer.raycast import CASTERS
 from texgraph.renderer.scene import Mesh, SphereGrid, Torus
 
@@ -131,57 +132,6 @@ def geometry_key(geometry, camera, width: int, height: int, supersample: int = 1
     return "render:" + hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
 
 
-def _sphere_frame(q):
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    x, y, z = q[:, 0], q[:, 1], q[:, 2]
-    cos_t = np.clip(y, -1.0, 1.0)
-    sin_t = np.hypot(x, z)
-    phi = np.arctan2(x, z)
-    cp, sp = np.cos(phi), np.sin(phi)
-    uv = np.stack([0.5 + phi / _TWO_PI, 1.0 - np.arccos(cos_t) / np.pi], axis=1)
-    zero = np.zeros_like(x)
-    t = np.stack([cp, zero, -sp], axis=1)
-    b = np.stack([-cos_t * sp, sin_t, -cos_t * cp], axis=1)
-    return q, uv, q, t, b, _TWO_PI * sin_t, np.full_like(x, np.pi)
-
-
-def _surface(geometry, p, prim, centres):
-    """(p_local, uv, N, T, B, |dp/du|, |dp/dv|) in object space for hit points p."""
-    kind = geometry.type
-    if kind == "sphere":
-        return _sphere_frame(p)
-    if kind == "sphere_grid":
-        return _sphere_frame(p - centres[prim])
-    if kind == "plane":
-        q = p.copy()
-        q[:, 2] = 0.0
-        uv = (q[:, :2] + 1.0) / 2.0
-        ones = np.ones(len(p))
-        e = np.eye(3)
-        return (q, uv, np.tile(e[2], (len(p), 1)), np.tile(e[0], (len(p), 1)),
-                np.tile(e[1], (len(p), 1)), 2.0 * ones, 2.0 * ones)
-    if kind == "cube":
-        nrm, tu, tv = _CUBE[prim, 0], _CUBE[prim, 1], _CUBE[prim, 2]
-        a = np.clip(np.einsum("ij,ij->i", p, tu), -1.0, 1.0)
-        b = np.clip(np.einsum("ij,ij->i", p, tv), -1.0, 1.0)
-        q = nrm + a[:, None] * tu + b[:, None] * tv
-        two = np.full(len(p), 2.0)
-        return q, np.stack([(a + 1) / 2, (b + 1) / 2], axis=1), nrm, tu, tv, two, two
-    assert isinstance(geometry, Torus)
-    big, small = geometry.major_radius, geometry.minor_radius
-    x, y, z = p[:, 0], p[:, 1], p[:, 2]
-    phi = np.arctan2(x, z)
-    psi = np.arctan2(y, np.hypot(x, z) - big)
-    cp, sp, cs, ss = np.cos(phi), np.sin(phi), np.cos(psi), np.sin(psi)
-    ring = big + small * cs
-    q = np.stack([ring * sp, small * ss, ring * cp], axis=1)
-    nrm = np.stack([cs * sp, ss, cs * cp], axis=1)
-    t = np.stack([cp, np.zeros_like(x), -sp], axis=1)
-    b = np.stack([-ss * sp, cs, -ss * cp], axis=1)
-    uv = np.stack([0.5 + phi / _TWO_PI, 0.5 + psi / _TWO_PI], axis=1)
-    return q, uv, nrm, t, b, _TWO_PI * ring, np.full_like(x, _TWO_PI * small)
-
-
 def _grid_centres(g: SphereGrid) -> np.ndarray:
     r, c = np.meshgrid(np.arange(g.rows), np.arange(g.cols), indexing="ij")
     cx = (c.ravel() - (g.cols - 1) / 2.0) * g.spacing
@@ -214,21 +164,8 @@ def _footprint(p, n, o, d, do, dd):
     return dp * scale[:, None]
 
 
-def build_pass(geometry, camera, width: int, height: int, supersample: int = 1,
-               key: str | None = None) -> GeometryPass:
-    """The pass of (geometry, camera, W, H, n); ``key`` is its geometry_key if known."""
-    ss = int(supersample)
-    cs = setup_camera(camera, geometry, width, height)
-    rot = rotation_matrix(geometry.rotation)
-    ro_w, rd_w = cs.rays(width, height, ss)
-    rt = rot.T
-    ro, rd = np.ascontiguousarray(_apply(rt, ro_w)), np.ascontiguousarray(_apply(rt, rd_w))
-    m = width * height * ss * ss
-    if key is None:
-        key = geometry_key(geometry, camera, width, height, ss)
-    diffs = [rt @ v for v in cs.differentials(width, height, ss)]
-    if isinstance(geometry, Mesh):
-        return _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key)
+def _shape_params(geometry) -> tuple[np.ndarray, np.ndarray]:
+    """(prm, centres) of an analytic shape for the kernels (raycast, shapesurface)."""
     prm = np.zeros(3)
     centres = np.zeros((1, 3))
     if isinstance(geometry, Torus):
@@ -236,26 +173,49 @@ def build_pass(geometry, camera, width: int, height: int, supersample: int = 1,
     elif isinstance(geometry, SphereGrid):
         prm[:] = geometry.rows, geometry.cols, geometry.spacing
         centres = _grid_centres(geometry)
+    return prm, centres
+
+
+def _object_rays(cs: CameraSetup, rt: np.ndarray, width: int, height: int, ss: int):
+    """``cs.rays`` in object space: the camera's frame is turned (rt: world to object), not
+    each of the W H n^2 rays."""
+    gx, gy = screen_samples(width, height, ss)
+    right, up = rt @ (cs.sx_scale * cs.right), rt @ (cs.sy_scale * cs.up)
+    offset = gx[:, None] * right + gy[:, None] * up
+    position, forward = rt @ cs.position, rt @ cs.forward
+    if cs.ortho:
+        return np.ascontiguousarray(position + offset), np.ascontiguousarray(forward[None, :])
+    return np.ascontiguousarray(position[None, :]), np.ascontiguousarray(forward + offset)
+
+
+def build_pass(geometry, camera, width: int, height: int, supersample: int = 1,
+               key: str | None = None) -> GeometryPass:
+    """The pass of (geometry, camera, W, H, n); ``key`` is its geometry_key if known."""
+    ss = int(supersample)
+    cs = setup_camera(camera, geometry, width, height)
+    rot = rotation_matrix(geometry.rotation)
+    rt = rot.T
+    ro, rd = _object_rays(cs, rt, width, height, ss)
+    m = width * height * ss * ss
+    if key is None:
+        key = geometry_key(geometry, camera, width, height, ss)
+    diffs = [rt @ v for v in cs.differentials(width, height, ss)]
+    if isinstance(geometry, Mesh):
+        return _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key)
+    prm, centres = _shape_params(geometry)
     t = np.empty(m)
     prim = np.empty(m, np.int32)
     inside = np.empty(m, np.int8)
     run(CASTERS[geometry.type], m, prm, ro, rd, t, prim, inside)
 
     pix = np.flatnonzero(t > 0.0)
-    o = ro[pix] if ro.shape[0] > 1 else np.broadcast_to(ro, (len(pix), 3))
-    d = rd[pix] if rd.shape[0] > 1 else np.broadcast_to(rd, (len(pix), 3))
-    dn = d / np.linalg.norm(d, axis=1, keepdims=True)
-    pr = prim[pix]
-    q, uv, nrm, tu, tv, lu, lv = _surface(geometry, o + t[pix, None] * dn, pr, centres)
-    p_grid = q + centres[pr] if isinstance(geometry, SphereGrid) else q
-    inv_u, inv_v = 1.0 / np.maximum(lu, 1e-12), 1.0 / np.maximum(lv, 1e-12)
-
-    def duv(dp):
-        return np.stack([_dot(dp, tu) * inv_u, _dot(dp, tv) * inv_v], axis=1)
-
-    side = np.where(inside[pix] == 1, -1.0, 1.0)
-    return _assemble(key, width, height, cs, ss, rot, m, pix, diffs, o, d, dn, q, p_grid, uv,
-                     nrm, side, tu, tv, lu, lv, duv, pr)
+    outs = shapesurface.outputs(len(pix))
+    run(shapesurface.surface_kernel, len(pix), shapesurface.KINDS[geometry.type], prm, centres,
+        _CUBE, np.ascontiguousarray(rot), pix, t, prim, inside, ro, rd,
+        np.ascontiguousarray(diffs), MAX_DP, MAX_DUV, *outs)
+    q, uv, duv_dx, duv_dy, dp_width, dpdu, dpdv, nrm, side, tu, tv, view, pos, lens = outs
+    return _finish(key, width, height, cs, ss, m, pix, uv, q, duv_dx, duv_dy, dp_width, dpdu,
+                   dpdv, nrm, side, tu, tv, view, pos, lens[:, 0], lens[:, 1], prim[pix])
 
 
 def _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key) -> GeometryPass:
@@ -274,40 +234,31 @@ def _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key) -> G
     return gp
 
 
-def _assemble(key, width, height, cs, ss, rot, m, pix, diffs, o, d, dn, q, p, uv, nrm, side,
-              tu, tv, lu, lv, duv, prim) -> GeometryPass:
-    """Footprints (ray differentials on the tangent plane (p, nrm), clamped) and the pass.
-    q: the context's p; p: the point in the frame the rays are in; duv(dp) -> (N, 2)."""
-    do_x, dd_x, do_y, dd_y = diffs
-    dpx = _footprint(p, nrm, o, d, do_x, dd_x)
-    dpy = _footprint(p, nrm, o, d, do_y, dd_y)
-    f32 = np.float32
-
-    def clamp(dp):
-        return np.clip(duv(dp), -MAX_DUV, MAX_DUV).astype(f32)
-
-    dp_width = np.maximum(np.linalg.norm(dpx, axis=1), np.linalg.norm(dpy, axis=1)).astype(f32)
-    return _pack(key, width, height, cs, ss, rot, m, pix, uv, q, clamp(dpx), clamp(dpy),
-                 dp_width, lu[:, None] * tu, lv[:, None] * tv, nrm * side[:, None], side, tu,
-                 tv, -dn, p, lu, lv, prim)
-
-
 def _pack(key, width, height, cs, ss, rot, m, pix, uv, q, duv_dx, duv_dy, dp_width, dpdu, dpdv,
           normal, side, tu, tv, view, p, lu, lv, prim) -> GeometryPass:
     """The GeometryPass of the covered rays ``pix`` (object-space arrays, turned to world)."""
+    f32 = np.float32
+
+    def world(v, dtype=f32):
+        return np.ascontiguousarray(_apply(rot, v), dtype)
+
+    return _finish(key, width, height, cs, ss, m, pix, uv, q, duv_dx, duv_dy, dp_width, dpdu,
+                   dpdv, world(normal), side, world(tu), world(tv), world(view),
+                   world(p, np.float64), lu, lv, prim)
+
+
+def _finish(key, width, height, cs, ss, m, pix, uv, q, duv_dx, duv_dy, dp_width, dpdu, dpdv,
+            normal, side, tu, tv, view, p, lu, lv, prim) -> GeometryPass:
+    """The GeometryPass of the covered rays ``pix`` (normal, tu, tv, view, p in world space)."""
     f32 = np.float32
     ctx = EvalContext(np.ascontiguousarray(uv), np.ascontiguousarray(q), duv_dx, duv_dy,
                       dp_width, np.ascontiguousarray(dpdu, f32), np.ascontiguousarray(dpdv, f32),
                       0.0, (height, width) if len(pix) == m and ss == 1 else None, key)
     pix2pt = np.full(m, -1, np.int32)
     pix2pt[pix] = np.arange(len(pix), dtype=np.int32)
-
-    def world(v, dtype=f32):
-        return np.ascontiguousarray(_apply(rot, v), dtype)
-
-    return GeometryPass(key, width, height, cs, ctx, pix2pt, world(normal), side.astype(f32),
-                        world(tu), world(tv), world(view), world(p, np.float64), lu.astype(f32),
-                        lv.astype(f32), prim.astype(np.int32), ss)
+    return GeometryPass(key, width, height, cs, ctx, pix2pt, normal, side.astype(f32, copy=False),
+                        tu, tv, view, p, lu.astype(f32, copy=False), lv.astype(f32, copy=False),
+                        prim.astype(np.int32, copy=False), ss)
 
 
 class _LRU:

@@ -162,6 +162,9 @@ def scene_jobs(images: list[str] | None = None) -> list[Job]:
     for label, source in (("", _QUAD_OBJ), (" without normals", _FLAT_QUAD_OBJ)):
         jobs.append(Job(f"render mesh{label}", material, True,
                         {"geometry": {"type": "mesh", "source": source}}))
+    # pixel centres are rasterised; jittered sub-samples take the BVH (its build and cast)
+    jobs.append(Job("render mesh supersampled", material, True,
+                    {"geometry": {"type": "mesh", "source": _QUAD_OBJ}}, supersample=2))
     return jobs
 
 

@@ -176,13 +176,19 @@ def _shape_params(geometry) -> tuple[np.ndarray, np.ndarray]:
     return prm, centres
 
 
+def object_frame(cs: CameraSetup, rt: np.ndarray) -> tuple:
+    """(position, forward, right, up) of the camera in object space (rt: world to object),
+    right and up scaled so that screen point (sx, sy) is forward + sx right + sy up."""
+    return (rt @ cs.position, rt @ cs.forward, rt @ (cs.sx_scale * cs.right),
+            rt @ (cs.sy_scale * cs.up))
+
+
 def _object_rays(cs: CameraSetup, rt: np.ndarray, width: int, height: int, ss: int):
     """``cs.rays`` in object space: the camera's frame is turned (rt: world to object), not
     each of the W H n^2 rays."""
     gx, gy = screen_samples(width, height, ss)
-    right, up = rt @ (cs.sx_scale * cs.right), rt @ (cs.sy_scale * cs.up)
+    position, forward, right, up = object_frame(cs, rt)
     offset = gx[:, None] * right + gy[:, None] * up
-    position, forward = rt @ cs.position, rt @ cs.forward
     if cs.ortho:
         return np.ascontiguousarray(position + offset), np.ascontiguousarray(forward[None, :])
     return np.ascontiguousarray(position[None, :]), np.ascontiguousarray(forward + offset)
@@ -222,7 +228,10 @@ def _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key) -> G
     """A mesh's pass: BVH cast, then meshpass.surface (one kernel: frames, and footprints as
     _footprint computes them, on the hit triangle's plane, through its inverse uv Jacobian)."""
     md = meshpass.mesh_data(geometry)
-    t, tri, b1, b2 = meshpass.cast(md, ro, rd, m)
+    if ss == 1:  # pixel centres: rasterised (texgraph/kernels/raster.py), else the BVH
+        t, tri, b1, b2 = meshpass.raster(md, cs.ortho, object_frame(cs, rot.T), width, height)
+    else:
+        t, tri, b1, b2 = meshpass.cast(md, ro, rd, m)
     pix = np.flatnonzero(t > 0.0)
     uv = meshpass.uv_source(geometry, md)
     sf = meshpass.surface(md, pix, tri, b1, b2, ro, rd, diffs, MAX_DP, MAX_DUV, uv)

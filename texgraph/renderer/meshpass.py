@@ -51,7 +51,8 @@ import numpy as np
 
 from texgraph.kernels.bvh import BVH, build_bvh
 from texgraph.kernels.meshsurface import surface_kernel
-from texgraph.kernels.parallel import run
+from texgraph.kernels.parallel import run, threads
+from texgraph.kernels.raster import project_kernel, raster_kernel
 from texgraph.renderer.meshdata import MeshData
 from texgraph.renderer.scene import Mesh, SceneError
 
@@ -197,6 +198,22 @@ def cast(md: MeshData, ro: np.ndarray, rd: np.ndarray, m: int):
     (t along the normalised direction, -1 on a miss; triangle id; b1; b2)."""
     t, tri, b1, b2 = np.empty(m), np.empty(m, np.int32), np.empty(m), np.empty(m)
     accel(md).cast(ro, rd, t, tri, b1, b2)
+    return t, tri, b1, b2
+
+
+def raster(md: MeshData, ortho: bool, frame, width: int, height: int):
+    """``cast`` for the W x H pixel-centre rays of the camera ``frame`` = (position, forward,
+    right, up) in object space (geometry.object_frame), by rasterisation: the same hits
+    (texgraph/kernels/raster.py) without the BVH."""
+    o, f, r, u = (np.ascontiguousarray(v, np.float64) for v in frame)
+    screen = np.empty((md.n_vertices, 3))
+    run(project_kernel, md.n_vertices, md.positions, bool(ortho), o, f, r, u, int(width),
+        int(height), screen)
+    m = width * height
+    t, tri, b1, b2 = np.empty(m), np.empty(m, np.int32), np.empty(m), np.empty(m)
+    bands = 2 * threads()  # each band walks every triangle: a few bands, for load balance
+    run(raster_kernel, int(height), md.positions, md.faces, screen, bool(ortho), o, f, r, u,
+        int(width), int(height), t, tri, b1, b2, min_chunk=max(1, height // bands))
     return t, tri, b1, b2
 
 

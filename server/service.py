@@ -75,7 +75,19 @@ def service(request: Request) -> Service:
 async def read_body(request: Request) -> bytes:
     """The raw body, refused with 413 as soon as it is known to exceed max_body_bytes:
     from Content-Length before reading, and while streaming (chunked bodies)."""
-    limit = service(request).settings.max_body_bytes
+    return await read_limited(request, "max_body_bytes", "request body too large")
+
+
+async def read_limited(request: Request, setting: str, error: str) -> bytes:
+    """The raw body, refused with 413 (``error``) as soon as it is known to exceed the
+    setting named ``setting`` (bytes)."""
+    limit = getattr(service(request).settings, setting)
+
+    def _too_large(size: int, limit: int, at_least: bool = False) -> ApiError:
+        more = "at least " if at_least else ""
+        return ApiError(413, error, Problem(
+            None, "body", f"{more}{size} bytes exceed the limit {setting} = {limit}"))
+
     declared = request.headers.get("content-length")
     if declared is not None:
         if not declared.strip().isdigit():
@@ -90,12 +102,6 @@ async def read_body(request: Request) -> bytes:
             raise _too_large(size, limit, at_least=True)
         chunks.append(chunk)
     return b"".join(chunks)
-
-
-def _too_large(size: int, limit: int, at_least: bool = False) -> ApiError:
-    more = "at least " if at_least else ""
-    return ApiError(413, "request body too large", Problem(
-        None, "body", f"{more}{size} bytes exceed the limit max_body_bytes = {limit}"))
 
 
 def parse_body(body: bytes, model: type[M]) -> M:

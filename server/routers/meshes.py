@@ -13,7 +13,7 @@ from texgraph.core.errors import Problem
 from ..errors import ApiError
 from ..meshes import FORMATS, MIME, MIME_FORMATS, store_of
 from ..models import ErrorResponse, MeshInfo, MeshList
-from ..service import service
+from ..service import read_limited, service
 
 router = APIRouter(prefix="/api/meshes", tags=["meshes"])
 
@@ -38,26 +38,7 @@ ERRORS = {status: {"model": ErrorResponse, "description": d} for status, d in _E
 async def read_mesh_body(request: Request) -> bytes:
     """The raw body, refused with 413 as soon as it is known to exceed max_mesh_bytes (from
     Content-Length before reading, and while streaming)."""
-    limit = service(request).settings.max_mesh_bytes
-    declared = request.headers.get("content-length")
-    if declared is not None:
-        if not declared.strip().isdigit():
-            raise ApiError(400, "invalid request", Problem(None, "Content-Length",
-                                                           "not a byte count"))
-        if int(declared) > limit:
-            raise _too_large(int(declared), limit)
-    size, chunks = 0, []
-    async for chunk in request.stream():
-        size += len(chunk)
-        if size > limit:
-            raise _too_large(size, limit, "at least ")
-        chunks.append(chunk)
-    return b"".join(chunks)
-
-
-def _too_large(size: int, limit: int, more: str = "") -> ApiError:
-    return ApiError(413, "mesh too large", Problem(
-        None, "body", f"{more}{size} bytes exceed the limit max_mesh_bytes = {limit}"))
+    return await read_limited(request, "max_mesh_bytes", "mesh too large")
 
 
 def mesh_format(fmt: str | None, filename: str | None, content_type: str | None) -> str:

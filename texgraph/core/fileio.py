@@ -60,20 +60,9 @@ def open_atomic(path):
     """A binary file to write ``path`` in pieces, with ``write_atomic``'s promise: written to a
     temporary file in the same folder, fsync'ed and renamed over ``path`` when the block ends
     without an exception; on an exception the temporary file is removed and ``path`` is
-    untouched."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            yield f
-            f.flush()
-            os.fchmod(f.fileno(), 0o644)
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    untouched (``atomic_path``)."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        yield f
 
 
 @contextlib.contextmanager

@@ -26,7 +26,8 @@ def _both(md, camera, w=96, h=72, rotation=(0.0, 0.0, 0.0)):
 
 def _same(a, b):
     """Equal hits, up to the BVH's float32 copy of the vertices (the raster reads float64):
-    t to 1e-6 (relative and absolute), and coverage or triangle differing only for rays grazing an edge."""
+    t to 1e-6 (relative and absolute), coverage and triangle differing only for rays that
+    graze an edge."""
     hit_a, hit_b = a[0] > 0, b[0] > 0
     assert (hit_a != hit_b).sum() <= max(2, 0.001 * hit_a.size)
     both = hit_a & hit_b

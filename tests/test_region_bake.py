@@ -101,10 +101,21 @@ def test_bad_regions_are_refused(region):
         texgraph.bake(texgraph.load(EXAMPLES[0]), W, H, region=region)
 
 
-def test_nodes_that_read_other_samples_are_refused_by_name():
+@pytest.fixture
+def readers():
+    """Two node types that declare they read other samples, unregistered afterwards (the
+    registry is shared by every test in the process)."""
+    names = []
+    yield names
+    for name in names:
+        REGISTRY.pop(name, None)
+
+
+def test_nodes_that_read_other_samples_are_refused_by_name(readers):
     for kind in ("neighbours", "global"):
         name = f"test_{kind}_reader"
         if name not in REGISTRY:
+            readers.append(name)
             register(NodeSpec(
                 type=name, doc="reads other samples", category="test",
                 inputs=(InputSpec("x", "float", 0.0, "input"),),

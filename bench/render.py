@@ -260,6 +260,7 @@ def _visibility(md, rays, show=True):
     cast = _best(lambda: bvh.cast(ro, rd, *out))
     if show:
         print(f"{md.n_triangles:>9} {'numba BVH':<14} {build * 1e3:10.1f} {cast * 1e3:10.1f}")
+        _raster_row(md)
     try:
         from embreex import mesh_construction, rtcore_scene
     except ImportError:
@@ -287,6 +288,22 @@ def _visibility(md, rays, show=True):
     if show:
         print(f"{'':>9} {'Embree (ids)':<14} {build * 1e3:10.1f} {cast * 1e3:10.1f} "
               f"{split * 1e3:10.1f} ({n} threads)")
+
+
+def _raster_row(md):
+    """The rasteriser the pass uses for pixel-centre rays (no build), same camera."""
+    from texgraph.renderer import meshpass
+    from texgraph.renderer.camera import rotation_matrix, setup_camera
+    from texgraph.renderer.geometry import object_frame
+    from texgraph.renderer.meshpass import with_mesh
+    from texgraph.renderer.scene import Mesh
+
+    g = with_mesh(Mesh(source="bench"), md)
+    cs = setup_camera(load_scene(None).camera, g, SIZE, SIZE)
+    frame = object_frame(cs, rotation_matrix(g.rotation).T)
+    meshpass.raster(md, cs.ortho, frame, 8, 8)
+    cast = _best(lambda: meshpass.raster(md, cs.ortho, frame, SIZE, SIZE))
+    print(f"{'':>9} {'numba raster':<14} {'-':>10} {cast * 1e3:10.1f}")
 
 
 def part3():

@@ -22,8 +22,6 @@ from texgraph.images.maps import encode_channel
 from texgraph.scale import batch, run_batch
 from texgraph.scale.batch import make_batch
 
-pytest.importorskip("distributed")
-
 ROOT = Path(__file__).resolve().parent.parent
 GRAPH = ROOT / "examples" / "bricks.json"  # diffuse, specular, shininess and height (16 bit)
 W, H = 32, 24

@@ -443,7 +443,6 @@ def _obj_quad() -> str:
 
 
 def test_mesh_loaded_from_a_file_next_to_the_scene(tmp_path):
-    pytest.importorskip("trimesh")
     (tmp_path / "quad.obj").write_text(_obj_quad())
     camera = {"position": [0.6, -0.8, 2.6]}
     path = tmp_path / "scene.json"

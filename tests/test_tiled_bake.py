@@ -8,17 +8,16 @@ import json
 import time
 from pathlib import Path
 
+import dask
 import numpy as np
 import pytest
+import zarr
 
 import texgraph
 from texgraph.cli import main
 from texgraph.images.imagecodec import decode_codes, encode_png
 from texgraph.images.maps import encode_channel
 from texgraph.scale import ScaleError, bake_tiled, bake_to_folder, plan
-
-dask = pytest.importorskip("dask")
-zarr = pytest.importorskip("zarr")
 
 ROOT = Path(__file__).resolve().parent.parent
 GRAPH = ROOT / "examples" / "bricks.json"  # colour, shininess and height channels

@@ -63,6 +63,17 @@ def test_nodes_and_schema_come_from_the_registry(capsys):
     assert schema["properties"]["texgraph"]["const"] == 1
 
 
+def _frames(path, n: int) -> list[np.ndarray]:
+    """The n frames of an animated image as float RGB arrays (checks there are n)."""
+    anim = Image.open(path)
+    assert anim.n_frames == n
+    out = []
+    for k in range(n):
+        anim.seek(k)
+        out.append(np.asarray(anim.convert("RGB"), np.float64))
+    return out
+
+
 def test_render_still_and_animation(tmp_path):
     out = tmp_path / "p.png"
     assert main(["render", str(EX / "marble.json"), "--size", "48", "--model", "blinn-phong",
@@ -72,12 +83,7 @@ def test_render_still_and_animation(tmp_path):
     gif = tmp_path / "a.gif"
     assert main(["render", str(EX / "clouds.json"), "--size", "32", "--frames", "3",
                  "--fps", "10", "-o", str(gif)]) == 0
-    anim = Image.open(gif)
-    assert anim.n_frames == 3
-    frames = []
-    for k in range(3):
-        anim.seek(k)
-        frames.append(np.asarray(anim.convert("RGB"), np.float64))
+    frames = _frames(gif, 3)
     assert np.abs(frames[0] - frames[2]).mean() > 0.1  # the clouds move
 
 
@@ -175,12 +181,7 @@ def test_animation_frames_on_a_mesh(tmp_path):
                  "-o", str(still)]) == 0
     covered = np.asarray(Image.open(still))[..., 3] > 0
     assert 0.2 < covered.mean() < 0.9
-    anim = Image.open(gif)
-    assert anim.n_frames == 3
-    frames = []
-    for k in range(3):
-        anim.seek(k)
-        frames.append(np.asarray(anim.convert("RGB"), np.float64))
+    frames = _frames(gif, 3)
     moved = np.abs(frames[0] - frames[2]).mean(axis=2)
     assert moved[covered].mean() > 0.5 and moved[~covered].max() == 0  # only the mesh changes
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from browser_support import browser_page, service
 from PIL import Image
+from test_server_meshes import box_obj
 
 pytestmark = pytest.mark.xdist_group("browser")
 ED = "window.texgraphEditor"
@@ -24,22 +25,6 @@ RAMP = {"texgraph": 1, "name": "Ramp",
         "nodes": {"uv": {"type": "uv"},
                   "ramp": {"type": "color_ramp", "inputs": {"t": "uv.u"}}},
         "outputs": {"diffuse": "ramp"}}
-
-
-def box_obj(half: float) -> bytes:
-    """A box, each face mapped to the whole uv square."""
-    lines, faces = [], []
-    for axis in range(3):
-        for sign in (-1.0, 1.0):
-            u_axis, v_axis = [(1, 2), (2, 0), (0, 1)][axis]
-            base = len(lines) // 2
-            for du, dv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                p = [0.0, 0.0, 0.0]
-                p[axis], p[u_axis], p[v_axis] = sign * half, du * sign * half, dv * half
-                lines += [f"v {p[0]:g} {p[1]:g} {p[2]:g}", f"vt {(du + 1) / 2:g} {(dv + 1) / 2:g}"]
-            a, b, c, d = (base + k + 1 for k in range(4))
-            faces += [f"f {a}/{a} {b}/{b} {c}/{c}", f"f {a}/{a} {c}/{c} {d}/{d}"]
-    return ("\n".join(lines + faces) + "\n").encode()
 
 
 @pytest.fixture(scope="module")

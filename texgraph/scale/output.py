@@ -14,8 +14,9 @@ files assembled from them by streaming rows (never the whole image in memory).
   scanline, not tiled, because those bindings write tiled files only from a whole in-memory
   image, which is what this writer avoids.
 
-Assembly reads one row of chunks (tile rows x W) at a time and converts it in strips of
-``STRIP`` rows: the client holds about W x T x 12 bytes (an RGB float32 band) at a time.
+Assembly reads ``BAND`` rows (or a tile's height if smaller) at a time and converts them in
+strips of ``STRIP`` rows: the client holds about W x 1024 x 12 bytes (an RGB float32 band,
+192 MiB at W = 16384) plus zarr's decode buffers at a time.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from texgraph.images.imagecodec import png_codes
 from texgraph.images.maps import encode_channel
 
 FORMATS = ("zarr", "png", "png16", "exr")
-STRIP = 256
+STRIP = 64  # rows converted at once (float64 temporaries of a few W x 64 x 3)
+BAND = 1024  # rows read from Zarr at once (W x 1024 x 12 bytes for RGB float32)
 SUFFIX = {"png": ".png", "png16": ".16.png", "exr": ".exr"}
 
 
@@ -55,13 +57,19 @@ def read_tile(folder: Path, channel: str, tile) -> np.ndarray:
 
 
 def _bands(folder: Path, channel: str, tile: int):
+    """The channel's rows top to bottom in strips of STRIP rows, read BAND rows at a time
+    (a tile's height if smaller: a chunk row is then decoded once per band)."""
     import zarr
 
     z = zarr.open_array(str(folder / f"{channel}.zarr"), mode="r")
-    for y in range(0, z.shape[0], tile):
-        band = z[y:y + tile]
-        for s in range(0, band.shape[0], STRIP):
-            yield band[s:s + STRIP]
+    rows = min(tile, BAND)
+    buf = np.empty((rows,) + z.shape[1:], np.float32)  # reused: one band in memory
+    for y in range(0, z.shape[0], rows):
+        h = min(rows, z.shape[0] - y)
+        for x in range(0, z.shape[1], tile):  # chunk by chunk: one decoded chunk at a time
+            buf[:h, x:x + tile] = z[y:y + h, x:x + tile]
+        for s in range(0, h, STRIP):
+            yield buf[s:min(s + STRIP, h)]
 
 
 def _png_form(channel: str, fmt: str, value_range):

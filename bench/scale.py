@@ -70,9 +70,14 @@ GiB, MiB = 2**30, 2**20
 LINES: list[str] = []
 
 
+OUT: list[Path] = []  # --out: rewritten after every line, so a killed run keeps its tables
+
+
 def say(text: str = "") -> None:
     print(text, flush=True)
     LINES.append(text)
+    if OUT:
+        OUT[0].write_text("\n".join(LINES) + "\n")
 
 
 def table(header: list[str], rows: list[list]) -> None:
@@ -635,6 +640,13 @@ def part12(sizes: list[int], tile: int, rounds: int, ctx: dict) -> None:
             f"the {RSS_BOUND / GiB:.1f} GiB bound {ok}.")
     say("Worker pids in the manifests are the cluster's own worker pids: "
         + ("yes, every one" if pid_ok else "NO (see the table)") + ".")
+    for size in worst:
+        rows = min(tile, 1024)  # texgraph.scale.output.BAND
+        band = rows * size * 12
+        say(f"At {size}^2 the client's assembly holds a band of {rows} rows of an RGB channel "
+            f"({rows} x {size} x 12 B = {band / MiB:.0f} MiB), filled chunk by chunk; the "
+            f"client peaks at {worst[size][2] / MiB:.0f} MiB: its memory grows with W, not "
+            "with the image.")
     if bytes_per_sample:
         say(f"The in-process bake peaks at about {bytes_per_sample:.0f} bytes per sample, so "
             f"16384^2 whole would need ~{bytes_per_sample * 16384**2 / 1e9:.0f} GB.")
@@ -868,8 +880,13 @@ def part6(sizes: list[int], tile: int, ctx: dict) -> None:
                      f"with {b2:.2f} cores busy")
         text += "."
         if bp < 0.8 * WORKERS:
-            text += (" The workers were not kept busy all the time (too few tiles for the "
-                     "workers, or waiting): part of the speed-up is lost there.")
+            la = med(x["load"] for x in res[s]["processes"])
+            text += (f" The {WORKERS} workers had only {bp:.2f} cores between them (load "
+                     f"average {la:.1f} on {cores} cores: other jobs took the rest), so "
+                     "much of the missing speed-up is CPU they never got.")
+        if (s, "threads") in cpu and cpu[(s, "threads")][0] < 1.2:
+            text += (f" The threads scheduler kept {cpu[(s, 'threads')][0]:.2f} cores busy: "
+                     "its tiles share one process and one GIL.")
         if cp / ta > 1.2:
             text += (f" The same tile work costs {cp / ta - 1:.0%} more CPU when both "
                      "workers run at once: the two processes slow each other down (shared "
@@ -976,6 +993,8 @@ def main() -> None:
     variants = a.variants or (64 if a.quick else 256)
     from texgraph.kernels.parallel import threads
 
+    if a.out:
+        OUT.append(Path(a.out))
     t0 = time.perf_counter()
     say("# bench/scale.py: tiled bakes on Dask vs the in-process bake")
     say()
@@ -994,8 +1013,7 @@ def main() -> None:
     part6(sizes, a.tile, ctx)
     say(f"Whole run {(time.perf_counter() - t0) / 60:.1f} min, load average {load_avg():.1f} "
         "at the end.")
-    if a.out:
-        Path(a.out).write_text("\n".join(LINES) + "\n")
+
 
 
 if __name__ == "__main__":

@@ -45,8 +45,8 @@ import math
 import numpy as np
 from numba import njit
 
-from texgraph.kernels import fastmath
 from texgraph.kernels.lowlevel import gfield, lut, stack_array
+from texgraph.kernels.octave_fade import _FM, fade_weights, prepare
 
 BLOCK = 256
 MAX_OCTAVES = 16
@@ -57,7 +57,6 @@ ABS_MEAN3, SQ_MEAN3 = 0.2186, 0.0719
 ABS_MEAN4, SQ_MEAN4 = 0.2373, 0.0856
 _VLIM = 1e280  # inputs are clamped here so that coordinate * frequency stays finite
 _ILIM = 2.0**62  # lattice indices are clamped here before the integer conversion
-_FM = {"nsz", "arcp", "contract", "afn"}  # never nnan/ninf
 
 KEN_PERM = (
     151, 160, 137, 91, 90, 15, 131, 13, 201, 95, 96, 53, 194, 233, 7, 225, 140, 36, 103, 30, 69,
@@ -249,56 +248,8 @@ def noise4(tab, x0, x1, y0, y1, z0, z1, w0, w1, fx, fy, fz, fq, F):
     return s0 + fade(fq, F) * (s1 - s0)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
-def aa_weight(t, F):
-    """Band-limit fade of an octave: smoothstep of its distance below the Nyquist count."""
-    t = min(max(t, F(0.0)), F(1.0))
-    return t * t * (F(3.0) - F(2.0) * t)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
-def octave_count(d, inv_log_lac):
-    """How many octaves a footprint d > 0 allows, fractional and unclamped:
-    (1 - log2 d) / log2 lacunarity (texgraph.noise, ``footprint``). The one rule for the
-    fractal kernels and marble's filter; the caller clamps and handles d <= 0 (no limit)."""
-    return (1.0 - fastmath.log2(min(max(d, 1e-300), 1e300))) * inv_log_lac
-
-
-@njit(forceinline=True, nogil=True, fastmath=_FM)
-def prepare(fw, b0, m, inv_log_lac, na, F):
-    """na[j] = how many octaves the footprint allows (fractional; 99 = no limit), from fw
-    (N,) or (1,); returns the block's (lowest, highest) count."""
-    if fw.shape[0] == 1:
-        d = np.float64(fw[0])
-        c = min(max(octave_count(d, inv_log_lac) if d > 0 else 99.0, -1.0), 99.0)
-        for j in range(m):
-            na[j] = F(c)
-        return c, c
-    fwb = fw[b0:b0 + m]  # indexed from 0: no wrap-around selects, so the loop vectorises
-    for j in range(m):
-        d = np.float64(fwb[j])
-        c = octave_count(d, inv_log_lac)
-        na[j] = F(min(max(c if d > 0 else 99.0, -1.0), 99.0))
-    low, top = F(99.0), F(-1.0)
-    for j in range(m):
-        low = min(low, na[j])
-        top = max(top, na[j])
-    return np.float64(low), np.float64(top)
-
-
-@njit(forceinline=True, nogil=True, fastmath=_FM)
-def fade_weights(m, o, ncomp, low, na, aa, F):
-    """aa[j] = the footprint fade of octave o (0 from ncomp on: not computed)."""
-    if o >= ncomp:
-        for j in range(m):
-            aa[j] = F(0.0)
-    elif low >= o + 1.0:
-        for j in range(m):
-            aa[j] = F(1.0)
-    else:
-        fo = F(o)
-        for j in range(m):
-            aa[j] = aa_weight(na[j] - fo, F)
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)

@@ -18,8 +18,9 @@ from numba import njit
 
 from texgraph.kernels import fastmath as fm
 from texgraph.kernels.cells import M32, cell_hash
-from texgraph.kernels.gradient_noise import BLOCK, octave_count
+from texgraph.kernels.gradient_noise import BLOCK
 from texgraph.kernels.lowlevel import lut, stack_array
+from texgraph.kernels.octave_fade import octave_count
 
 MAX_ROWS = 64
 _TINY = 1e-12

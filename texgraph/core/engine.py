@@ -25,6 +25,8 @@ from texgraph.core.errors import EvaluationError, FieldError, GraphError, Proble
 from texgraph.core.fileio import using_image_root
 from texgraph.core.graph import Graph, Link, Literal, Ref
 from texgraph.core.stats import Stats
+from texgraph.kernels.parallel import run
+from texgraph.kernels.pointwise import COUNT_CHUNK, count_bad
 
 FLOAT_LIMIT = np.float32(1e30)
 
@@ -54,8 +56,13 @@ def sanitize(arr: np.ndarray) -> tuple[np.ndarray, int]:
     """Replace NaN by 0 and clamp to +-1e30; returns (array, number of values changed)."""
     if arr.dtype.kind != "f":
         return arr, 0
-    bad = ~np.isfinite(arr) | (np.abs(arr) > FLOAT_LIMIT)
-    count = int(bad.sum())
+    flat = arr.reshape(-1) if arr.flags.c_contiguous else None
+    if flat is not None and arr.dtype in (np.float32, np.float64):
+        counts = np.zeros(max(1, -(-flat.shape[0] // COUNT_CHUNK)), np.int64)
+        run(count_bad, counts.shape[0], flat, arr.dtype.type(FLOAT_LIMIT), counts, min_chunk=1)
+        count = int(counts.sum())
+    else:
+        count = int((~np.isfinite(arr) | (np.abs(arr) > FLOAT_LIMIT)).sum())
     if count:
         arr = np.nan_to_num(arr, nan=0.0, posinf=FLOAT_LIMIT, neginf=-FLOAT_LIMIT)
         np.clip(arr, -FLOAT_LIMIT, FLOAT_LIMIT, out=arr)

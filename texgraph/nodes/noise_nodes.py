@@ -35,6 +35,7 @@ import numpy as np
 from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register, when
 from texgraph.kernels import cells as kc
 from texgraph.kernels import gradient_noise as kn
+from texgraph.kernels import pointwise as kpw
 from texgraph.kernels.lowlevel import readonly as ro
 from texgraph.kernels.parallel import run
 from texgraph.nodes.params import AA, FRACTAL, PERIOD, SEED, SPEED, octave_cost
@@ -71,8 +72,10 @@ def scaled_footprint(ctx, scale: float) -> np.ndarray:
     """ctx.dp_width * |scale| as float32 (N,), or (1,) when one footprint stands for all (a
     bake): formed in float64 and rounded once, capped at 1e30 (NaN stays NaN: the fractal
     kernels read it as no footprint)."""
-    dw = ctx.dp_width[:1] if ctx.footprint_uniform else ctx.dp_width
-    return np.minimum(np.multiply(dw, abs(scale), dtype=np.float64), 1e30).astype(F32)
+    dw = np.ascontiguousarray(ctx.dp_width[:1] if ctx.footprint_uniform else ctx.dp_width, F32)
+    out = np.empty(dw.shape[0], F32)
+    run(kpw.scale_footprint, dw.shape[0], ro(dw), float(abs(scale)), out)
+    return out
 
 
 def footprint(ctx, params, extra: float = 1.0) -> np.ndarray:

@@ -20,6 +20,7 @@ import numpy as np
 from texgraph.core.spec import NodeSpec, OutputSpec, ParamSpec, register, when
 from texgraph.kernels import gradient_noise as kn
 from texgraph.kernels import pattern as kp
+from texgraph.kernels import pointwise as kpw
 from texgraph.kernels.lowlevel import readonly as ro
 from texgraph.kernels.parallel import run
 from texgraph.nodes.noise_nodes import (
@@ -41,9 +42,10 @@ _QLIM = 1e15  # pattern-space clamp (the pattern kernels clamp there too); NaN r
 
 def _q(ctx, inputs, params) -> np.ndarray:
     """Pattern-space points (N, 3) float64, finite."""
-    p = np.clip(np.nan_to_num(points(ctx, inputs), nan=0.0), -_QLIM, _QLIM)
-    q = p @ transform_matrix(params).T + np.asarray(params["offset"], np.float64)
-    return np.ascontiguousarray(np.clip(q, -_QLIM, _QLIM))
+    p = points(ctx, inputs)
+    q = np.empty((p.shape[0], 3))
+    run(kpw.pattern_points, p.shape[0], ro(p), ro(affine(params)), _QLIM, q)
+    return q
 
 
 def _box(ctx, params) -> np.ndarray:
@@ -53,13 +55,10 @@ def _box(ctx, params) -> np.ndarray:
     if params["antialias"] == "off":
         return np.broadcast_to(np.zeros((1, 3)), (ctx.n, 3))
     rows = slice(0, 1) if ctx.footprint_uniform else slice(None)
-    m = transform_matrix(params)
-    dx = ctx.duv_dx[rows].astype(np.float64)
-    dy = ctx.duv_dy[rows].astype(np.float64)
-    du, dv = ctx.dpdu[rows].astype(np.float64), ctx.dpdv[rows].astype(np.float64)
-    dpdx = (du * dx[:, :1] + dv * dx[:, 1:]) @ m.T
-    dpdy = (du * dy[:, :1] + dv * dy[:, 1:]) @ m.T
-    box = np.ascontiguousarray(np.minimum(np.maximum(np.abs(dpdx), np.abs(dpdy)), 1e30))
+    f = [ro(np.ascontiguousarray(a[rows], np.float32))
+         for a in (ctx.duv_dx, ctx.duv_dy, ctx.dpdu, ctx.dpdv)]
+    box = np.empty((f[0].shape[0], 3))
+    run(kpw.footprint_box, box.shape[0], *f, ro(transform_matrix(params)), box)
     return np.broadcast_to(box, (ctx.n, 3)) if ctx.footprint_uniform else box
 
 
@@ -81,13 +80,10 @@ def _wood(ctx, inputs, params):
                 params["octaves"])
     grain = fractal(ctx, q, ident * np.array([[gs / 20.0], [gs], [gs]]),
                     footprint(ctx, params, gs), params, kn.FBM, 2.0)
-    r = np.hypot(q[:, 1], q[:, 2]) + params["distortion"] * d.astype(np.float64)
-    t = 2.0 * np.pi * params["rings"] * r
-    # the ring cosine box-filtered over the footprint: sin(x) / x, x = half the phase width
-    k = 1.0 if fw is NO_FOOTPRINT else np.sinc(params["rings"] * fw.astype(np.float64))
-    ring = 0.5 - 0.5 * np.cos(t) * k
-    v = np.clip(ring + params["grain"] * grain.astype(np.float64), 0.0, 1.0)
-    return {"value": v.astype(F32).reshape(n)}
+    v = np.empty(n, F32)  # the ring cosine box-filtered over the footprint (a sinc)
+    run(kpw.wood_rings, n, ro(q), ro(d), ro(grain), ro(fw), float(params["rings"]),
+        float(params["distortion"]), float(params["grain"]), fw is not NO_FOOTPRINT, v)
+    return {"value": v}
 
 
 register(NodeSpec(

@@ -1,6 +1,7 @@
 """Utility nodes: constants, coordinates, time, math, ramps, channel plumbing, transforms.
 
-These are whole-array numpy operations (no per-sample Python); their outputs follow the
+These are whole-array numpy operations or one-pass kernels (kernels/pointwise: math, remap,
+colour ramp); no per-sample Python. Their outputs follow the
 socket conventions of texgraph.core.spec (float (N,) float32, color (N, 3) float32, vector (N, 3)
 float64).
 """
@@ -11,10 +12,20 @@ import numpy as np
 
 from texgraph.core.channels import LUMA
 from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
+from texgraph.kernels import pointwise as kpw
+from texgraph.kernels.parallel import run
 from texgraph.nodes.transform import TRANSFORM_PARAMS, apply_transform
 
 F32 = np.float32
 BIG = 1e30
+
+
+_RAMP_MODES = ("linear", "constant", "smooth")
+
+
+def _flat(x) -> np.ndarray:
+    """A float input as the kernels take it: contiguous (N,) float32 (read-only is fine)."""
+    return np.ascontiguousarray(x, F32).reshape(-1)
 
 
 def _f(x) -> np.ndarray:
@@ -86,9 +97,7 @@ register(NodeSpec(
     fn=_time))
 
 
-MATH_OPS = ("add", "subtract", "multiply", "divide", "power", "minimum", "maximum", "abs",
-            "negate", "sin", "cos", "floor", "fract", "modulo", "sqrt", "exp", "log", "step",
-            "smoothstep")
+MATH_OPS = kpw.MATH_CODES  # the kernel's op codes are indices into this tuple
 UNARY_OPS = ("abs", "negate", "sin", "cos", "floor", "fract", "sqrt", "exp", "log")  # read a
 BINARY_OPS = tuple(op for op in MATH_OPS if op not in UNARY_OPS)  # read a and b
 
@@ -97,54 +106,12 @@ def math_op(op: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Float math with total, documented edge cases: divide and modulo by 0 give 0; power
     uses |a| ** b with 0 ** negative = 0; sqrt and log of values <= 0 give 0; exp clamps its
     argument to 80; fract(a) = a - floor(a); step(a, b) = 1 where b >= a (edge a);
-    smoothstep ramps b over [0, a] (a <= 0 acts as a step at 0)."""
-    a = a.astype(np.float64)
-    b = b.astype(np.float64)
-    with np.errstate(all="ignore"):
-        if op == "add":
-            r = a + b
-        elif op == "subtract":
-            r = a - b
-        elif op == "multiply":
-            r = a * b
-        elif op == "divide":
-            r = np.where(b != 0, a / np.where(b != 0, b, 1.0), 0.0)
-        elif op == "power":
-            base = np.abs(a)
-            r = np.where((base == 0) & (b < 0), 0.0, np.power(base, b))
-        elif op == "minimum":
-            r = np.minimum(a, b)
-        elif op == "maximum":
-            r = np.maximum(a, b)
-        elif op == "abs":
-            r = np.abs(a)
-        elif op == "negate":
-            r = -a
-        elif op == "sin":
-            r = np.sin(a)
-        elif op == "cos":
-            r = np.cos(a)
-        elif op == "floor":
-            r = np.floor(a)
-        elif op == "fract":
-            r = a - np.floor(a)
-        elif op == "modulo":
-            r = np.where(b != 0, np.fmod(a, np.where(b != 0, b, 1.0)), 0.0)
-        elif op == "sqrt":
-            r = np.sqrt(np.maximum(a, 0.0))
-        elif op == "exp":
-            r = np.exp(np.minimum(a, 80.0))
-        elif op == "log":
-            r = np.where(a > 0, np.log(np.where(a > 0, a, 1.0)), 0.0)
-        elif op == "step":
-            r = (b >= a).astype(np.float64)
-        elif op == "smoothstep":
-            x = np.clip(b / np.where(a > 0, a, 1.0), 0.0, 1.0)
-            r = np.where(a > 0, x * x * (3 - 2 * x), (b >= 0).astype(np.float64))
-        else:  # unreachable: the enum is validated
-            raise ValueError(f"unknown math op {op!r}")
-    r = np.nan_to_num(r, nan=0.0, posinf=BIG, neginf=-BIG)
-    return np.clip(r, -BIG, BIG).astype(F32)
+    smoothstep ramps b over [0, a] (a <= 0 acts as a step at 0). Computed in float64; NaN
+    results give 0, the rest is clamped to +-BIG (kernels/pointwise ``math_op``)."""
+    a, b = _flat(a), _flat(b)
+    out = np.empty(a.shape[0], F32)
+    run(kpw.math_op, a.shape[0], MATH_OPS.index(op), a, b, out)
+    return out
 
 
 register(NodeSpec(
@@ -183,16 +150,12 @@ register(NodeSpec(
 def remap(x, in_min, in_max, out_min, out_max, gamma, clamp):
     """Levels: t = (x - in_min) / (in_max - in_min) (a step at in_min when the range is
     empty), optionally clamped to [0, 1], then t ** (1 / gamma) on |t| keeping the sign, then
-    out_min + t * (out_max - out_min)."""
-    x = x.astype(np.float64)
-    span = in_max - in_min
-    t = (x - in_min) / span if span != 0 else (x >= in_min).astype(np.float64)
-    if clamp:
-        t = np.clip(t, 0.0, 1.0)
-    if gamma != 1.0:
-        t = np.sign(t) * np.abs(t) ** (1.0 / gamma)
-    r = out_min + t * (out_max - out_min)
-    return np.clip(np.nan_to_num(r), -BIG, BIG).astype(F32)
+    out_min + t * (out_max - out_min); in float64, NaN -> 0, clamped to +-BIG."""
+    x = _flat(x)
+    out = np.empty(x.shape[0], F32)
+    run(kpw.remap, x.shape[0], x, float(in_min), float(in_max), float(out_min),
+        float(out_max), float(gamma), bool(clamp), out)
+    return out
 
 
 register(NodeSpec(
@@ -248,31 +211,26 @@ register(NodeSpec(
     fn=_mix))
 
 
-def color_ramp(t: np.ndarray, stops, interpolation: str) -> np.ndarray:
-    """Colour at t from sorted stops. Below the first / above the last stop the end colours
-    hold. ``linear`` interpolates, ``constant`` holds the colour of the stop at or below t,
-    ``smooth`` uses a smoothstep between neighbouring stops. NaN t takes the first colour."""
+def color_ramp(t: np.ndarray, stops, interpolation: str) -> tuple[np.ndarray, np.ndarray]:
+    """(colour (N, 3), its luminance (N,)) at t from sorted stops. Below the first / above
+    the last stop the end colours hold. ``linear`` interpolates, ``constant`` holds the colour
+    of the stop at or below t, ``smooth`` uses a smoothstep between neighbouring stops. NaN t
+    takes the first colour."""
+    t = _flat(t)
+    n = t.shape[0]
     if len(stops) == 1:
-        return np.tile(np.asarray(stops[0][1], F32), (t.shape[0], 1))
-    pos = np.array([s[0] for s in stops])
+        c = np.tile(np.asarray(stops[0][1], F32), (n, 1))
+        return c, (c @ LUMA).astype(F32, copy=False)
+    pos = np.array([s[0] for s in stops], np.float64)
     col = np.array([s[1] for s in stops], np.float64)
-    t = np.nan_to_num(t.astype(np.float64), nan=pos[0])
-    k = np.clip(np.searchsorted(pos, t, side="right"), 1, len(pos) - 1)
-    p0, p1 = pos[k - 1], pos[k]
-    span = p1 - p0
-    f = np.clip(np.where(span > 0, (t - p0) / np.where(span > 0, span, 1.0), 1.0), 0.0, 1.0)
-    f = np.where(t <= pos[0], 0.0, f)
-    if interpolation == "constant":
-        f = np.where(t >= p1, 1.0, 0.0)
-    elif interpolation == "smooth":
-        f = f * f * (3.0 - 2.0 * f)
-    c = col[k - 1] + f[:, None] * (col[k] - col[k - 1])
-    return c.astype(F32)
+    color, value = np.empty((n, 3), F32), np.empty(n, F32)
+    run(kpw.color_ramp, n, t, pos, col, _RAMP_MODES.index(interpolation), LUMA, color, value)
+    return color, value
 
 
 def _ramp(ctx, inputs, params):
-    c = color_ramp(inputs["t"], params["stops"], params["interpolation"])
-    return {"color": c, "value": (c @ LUMA).astype(F32, copy=False)}
+    c, v = color_ramp(inputs["t"], params["stops"], params["interpolation"])
+    return {"color": c, "value": v}
 
 
 register(NodeSpec(

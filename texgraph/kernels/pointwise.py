@@ -1,0 +1,221 @@
+"""Per-sample glue of the nodes as kernels: pattern-space points, footprint boxes and scales,
+float math, levels, colour ramps, and the engine's finite check.
+
+Each replaces a chain of NumPy whole-array statements (one temporary array per operation, in
+float64) by one pass over the samples, split over the thread pool by ``parallel.run``: at a
+512^2 preview with a 3N bump stack these chains cost 5-100 ms per node. Every kernel computes
+in float64 what the NumPy statement computed in float64 and rounds once to float32, so the
+results are those of the statements they replace (the docstrings of the calling functions in
+texgraph/nodes state the edge cases; ``tests/test_pointwise.py`` holds each kernel to its
+NumPy statement).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+BIG = 1e30  # the nodes' float bound (texgraph.nodes.utility.BIG)
+MATH_CODES = ("add", "subtract", "multiply", "divide", "power", "minimum", "maximum", "abs",
+              "negate", "sin", "cos", "floor", "fract", "modulo", "sqrt", "exp", "log", "step",
+              "smoothstep")
+
+
+@njit(forceinline=True, nogil=True)
+def _fin(r):
+    """NaN -> 0, clamp to +-BIG (np.nan_to_num then np.clip)."""
+    if r != r:
+        return 0.0
+    return min(max(r, -BIG), BIG)
+
+
+@njit(forceinline=True, nogil=True)
+def _clip_nan0(v, lim):
+    v = v if v == v else 0.0
+    return min(max(v, -lim), lim)
+
+
+@njit(forceinline=True, nogil=True)
+def _nanmax(a, b):
+    """np.maximum: NaN if either is NaN."""
+    if a != a or b != b:
+        return a + b
+    return a if a >= b else b
+
+
+@njit(cache=True, nogil=True)
+def pattern_points(lo, hi, p, xf, lim, out):
+    """out[j] = clip(M clip0(p[j]) + offset, +-lim), xf = [M | offset] (3, 4); clip0 maps NaN
+    to 0 and clamps to +-lim first (rows [lo, hi))."""
+    for j in range(lo, hi):
+        x = _clip_nan0(p[j, 0], lim)
+        y = _clip_nan0(p[j, 1], lim)
+        z = _clip_nan0(p[j, 2], lim)
+        for a in range(3):
+            v = xf[a, 0] * x + xf[a, 1] * y + xf[a, 2] * z + xf[a, 3]
+            out[j, a] = min(max(v, -lim), lim)
+
+
+@njit(cache=True, nogil=True)
+def footprint_box(lo, hi, dx, dy, du, dv, m, out):
+    """Per-axis box widths out[j] = min(max(|M dp/dx|, |M dp/dy|), 1e30) with dp/dx = dpdu
+    du/dx + dpdv dv/dx (float32 inputs taken to float64; NaN propagates)."""
+    for j in range(lo, hi):
+        ax0 = du[j, 0] * np.float64(dx[j, 0]) + dv[j, 0] * np.float64(dx[j, 1])
+        ax1 = du[j, 1] * np.float64(dx[j, 0]) + dv[j, 1] * np.float64(dx[j, 1])
+        ax2 = du[j, 2] * np.float64(dx[j, 0]) + dv[j, 2] * np.float64(dx[j, 1])
+        ay0 = du[j, 0] * np.float64(dy[j, 0]) + dv[j, 0] * np.float64(dy[j, 1])
+        ay1 = du[j, 1] * np.float64(dy[j, 0]) + dv[j, 1] * np.float64(dy[j, 1])
+        ay2 = du[j, 2] * np.float64(dy[j, 0]) + dv[j, 2] * np.float64(dy[j, 1])
+        for a in range(3):
+            px = abs(m[a, 0] * ax0 + m[a, 1] * ax1 + m[a, 2] * ax2)
+            py = abs(m[a, 0] * ay0 + m[a, 1] * ay1 + m[a, 2] * ay2)
+            w = _nanmax(px, py)
+            out[j, a] = w if (w != w or w <= 1e30) else 1e30
+
+
+@njit(cache=True, nogil=True)
+def scale_footprint(lo, hi, dw, s, out):
+    """out = float32(min(float64(dw) * s, 1e30)), NaN kept (the fractal kernels read NaN as
+    no footprint)."""
+    for j in range(lo, hi):
+        v = np.float64(dw[j]) * s
+        out[j] = np.float32(v if (v != v or v <= 1e30) else 1e30)
+
+
+COUNT_CHUNK = 1 << 16
+
+
+@njit(cache=True, nogil=True)
+def count_bad(lo, hi, a, limit, counts):
+    """counts[c] = how many of chunk c of a (COUNT_CHUNK samples each; chunks [lo, hi)) are
+    NaN, infinite or beyond +-limit."""
+    for c in range(lo, hi):
+        k = 0
+        for j in range(c * COUNT_CHUNK, min(a.shape[0], (c + 1) * COUNT_CHUNK)):
+            k += 0 if abs(a[j]) <= limit else 1  # False for NaN too
+        counts[c] = k
+
+
+@njit(forceinline=True, nogil=True)
+def _math1(op, a, b):
+    if op == 0:
+        return a + b
+    if op == 1:
+        return a - b
+    if op == 2:
+        return a * b
+    if op == 3:
+        return a / b if b != 0 else 0.0
+    if op == 4:
+        base = abs(a)
+        return 0.0 if (base == 0 and b < 0) else base ** b
+    if op == 5:
+        return b if (b < a or b != b) and a == a else a
+    if op == 6:
+        return b if (b > a or b != b) and a == a else a
+    if op == 7:
+        return abs(a)
+    if op == 8:
+        return -a
+    if op == 9:
+        return math.sin(a)
+    if op == 10:
+        return math.cos(a)
+    if op == 11:
+        return np.floor(a)
+    if op == 12:
+        return a - np.floor(a)
+    if op == 13:
+        return np.fmod(a, b) if b != 0 else 0.0
+    if op == 14:
+        return math.sqrt(max(a, 0.0)) if a == a else a
+    if op == 15:
+        return math.exp(min(a, 80.0)) if a == a else a
+    if op == 16:
+        return math.log(a) if a > 0 else 0.0
+    if op == 17:
+        return 1.0 if b >= a else 0.0
+    if a > 0:
+        x = b / a
+        if x != x:
+            return x
+        x = min(max(x, 0.0), 1.0)
+        return x * x * (3.0 - 2.0 * x)
+    return 1.0 if b >= 0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def math_op(lo, hi, op, a, b, out):
+    """out = float32(fin(a op b)) in float64, op an index into MATH_CODES (the semantics of
+    texgraph.nodes.utility.math_op); the op is tested once per chunk, not per sample."""
+    for k in range(len(MATH_CODES)):
+        if k == op:
+            for j in range(lo, hi):
+                out[j] = np.float32(_fin(_math1(k, np.float64(a[j]), np.float64(b[j]))))
+
+
+@njit(cache=True, nogil=True)
+def remap(lo, hi, x, in_min, in_max, out_min, out_max, gamma, clamp, out):
+    """Levels (texgraph.nodes.utility.remap) per sample, in float64."""
+    span = in_max - in_min
+    inv_g = 1.0 / gamma if gamma != 0 else 1.0
+    for j in range(lo, hi):
+        v = np.float64(x[j])
+        if span != 0:
+            t = (v - in_min) / span
+        else:
+            t = 1.0 if v >= in_min else 0.0
+        if clamp:
+            t = min(max(t, 0.0), 1.0) if t == t else t
+        if gamma != 1.0:
+            t = math.copysign(abs(t) ** inv_g, t) if t != 0 else 0.0
+        out[j] = np.float32(_fin(out_min + t * (out_max - out_min)))
+
+
+@njit(cache=True, nogil=True)
+def color_ramp(lo, hi, t, pos, col, mode, luma, color, value):
+    """Colour of t between sorted stops pos (S,) / col (S, 3) float64, S >= 2; mode 0 linear,
+    1 constant, 2 smooth (texgraph.nodes.utility.color_ramp); value = color . luma."""
+    s = pos.shape[0]
+    for j in range(lo, hi):
+        x = np.float64(t[j])
+        x = x if x == x else pos[0]
+        k = 0
+        while k < s and pos[k] <= x:  # searchsorted(pos, x, side="right")
+            k += 1
+        k = min(max(k, 1), s - 1)
+        p0, p1 = pos[k - 1], pos[k]
+        span = p1 - p0
+        f = (x - p0) / span if span > 0 else 1.0
+        f = min(max(f, 0.0), 1.0)
+        if x <= pos[0]:
+            f = 0.0
+        if mode == 1:
+            f = 1.0 if x >= p1 else 0.0
+        elif mode == 2:
+            f = f * f * (3.0 - 2.0 * f)
+        c0 = np.float32(col[k - 1, 0] + f * (col[k, 0] - col[k - 1, 0]))
+        c1 = np.float32(col[k - 1, 1] + f * (col[k, 1] - col[k - 1, 1]))
+        c2 = np.float32(col[k - 1, 2] + f * (col[k, 2] - col[k - 1, 2]))
+        color[j, 0], color[j, 1], color[j, 2] = c0, c1, c2
+        value[j] = c0 * luma[0] + c1 * luma[1] + c2 * luma[2]
+
+
+@njit(cache=True, nogil=True)
+def wood_rings(lo, hi, q, d, grain, fw, rings, distortion, amount, filtered, out):
+    """Wood's value from pattern-space q (N, 3), its distortion fBm d and grain (N,) float32
+    and footprint fw ((N,) or (1,) float32): clip(0.5 - 0.5 cos(2 pi rings r) sinc(rings fw)
+    + amount grain, 0, 1), r = hypot(q.y, q.z) + distortion d (texgraph.nodes.pattern_nodes)."""
+    step = 1 if fw.shape[0] > 1 else 0
+    for j in range(lo, hi):
+        r = math.hypot(q[j, 1], q[j, 2]) + distortion * np.float64(d[j])
+        k = 1.0
+        if filtered:
+            x = math.pi * rings * np.float64(fw[j * step])
+            k = math.sin(x) / x if x != 0 else 1.0
+        ring = 0.5 - 0.5 * math.cos(2.0 * math.pi * rings * r) * k
+        v = ring + amount * np.float64(grain[j])
+        out[j] = np.float32(min(max(v, 0.0), 1.0) if v == v else v)

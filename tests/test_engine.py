@@ -350,3 +350,41 @@ def test_a_failing_input_conversion_names_the_input(monkeypatch):
         Engine().evaluate(g, grid_context(2, 2))
     assert (err.value.node, err.value.field) == ("m", "inputs.a")
     assert str(err.value) == "node 'm' (math): inputs.a: cannot convert float to float"
+
+
+def _mesh_like_context(n=3000, seed=0):
+    """Per-sample (not broadcast) footprints and tangents, as a render's visible points."""
+    from texgraph.core.context import points_context
+
+    rng = np.random.default_rng(seed)
+    uv = rng.random((n, 2))
+    return points_context(uv, np.column_stack([uv * 3.0, rng.random(n)]),
+                          duv_dx=np.full((n, 2), [1e-3, 0.0]), duv_dy=np.full((n, 2), [0.0, 1e-3]),
+                          dp_width=np.full(n, 3e-3), dpdu=np.tile([3.0, 0, 0], (n, 1)),
+                          dpdv=np.tile([0, 3.0, 0], (n, 1)), key=f"pts{seed}")
+
+
+def test_differential_stack_reuses_the_head_and_equals_a_fresh_evaluation():
+    """A bump render evaluates the base points first and the 3N stack after: nodes already
+    known on the base points are evaluated on the 2N shifted samples only, and the stacked
+    result is bit for bit what a fresh engine computes on all 3N."""
+    g = graph({"w": {"type": "wood"}, "f": {"type": "fbm", "params": {"octaves": 5.0}},
+               "c": {"type": "color_ramp", "inputs": {"t": "w"}},
+               "h": {"type": "math", "params": {"op": "multiply"}, "inputs": {"a": "w", "b": "f"}}},
+              {"diffuse": "c.color", "height": "h"})
+    ctx = _mesh_like_context()
+    stack = ctx.differential_stack(0.0)
+    assert stack.head is ctx and stack.tail.n == 2 * ctx.n
+    eng = Engine()
+    eng.evaluate(g, ctx, ["diffuse"])  # w is now known on the head, f and h are not
+    reused, st = eng.evaluate(g, stack, ["height"])
+    fresh, _ = Engine().evaluate(g, stack, ["height"])
+    assert np.array_equal(reused["height"], fresh["height"])
+    # w ran on the tail (2N), f and h on the whole stack (3N): one evaluation each
+    assert sorted(st.evaluated) == ["f", "h", "w"]
+    hashes = eng.node_hashes(g, cull(g, ["h", "c"]), 0.0)
+    assert eng.cache.get((hashes["w"], stack.tail.key)) is not None
+    assert eng.cache.get((hashes["f"], stack.tail.key)) is None
+    again, st = eng.evaluate(g, stack.with_time(0.0), ["height"])  # with_time keeps the parts
+    assert st.nodes_evaluated == 0 and np.array_equal(again["height"], fresh["height"])
+    assert stack.with_time(1.0).tail.time == 1.0

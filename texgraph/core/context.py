@@ -42,6 +42,10 @@ class EvalContext:
     time: float = 0.0
     grid: tuple[int, int] | None = None
     key: str = field(default="")
+    # A differential stack knows its parts: rows [0, head.n) are ``head``, the rest ``tail``,
+    # so the engine can reuse what it already has on the head and evaluate only the tail.
+    head: EvalContext | None = field(default=None, repr=False)
+    tail: EvalContext | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         n = self.uv.shape[0]
@@ -78,8 +82,9 @@ class EvalContext:
         return np.maximum(a, b).astype(np.float32)
 
     def with_time(self, time: float) -> EvalContext:
+        parts = [c.with_time(time) if c is not None else None for c in (self.head, self.tail)]
         return EvalContext(self.uv, self.p, self.duv_dx, self.duv_dy, self.dp_width,
-                           self.dpdu, self.dpdv, float(time), self.grid, self.key)
+                           self.dpdu, self.dpdv, float(time), self.grid, self.key, *parts)
 
     def shifted(self, du, dv, tag: str) -> EvalContext:
         """The same samples moved by (du, dv) in uv (scalars or (N,) arrays) and along the
@@ -104,12 +109,16 @@ class EvalContext:
 
     def differential_stack(self, step: float) -> EvalContext:
         """This context stacked with copies shifted by +step in u and +step in v (3N samples):
-        rows [0, N) centre, [N, 2N) u-shifted, [2N, 3N) v-shifted."""
+        rows [0, N) centre, [N, 2N) u-shifted, [2N, 3N) v-shifted. Its ``head`` is this
+        context and its ``tail`` the two shifted copies (2N samples)."""
         s = self.differential_step(step)
         tag = f"d({step!r})"
-        return EvalContext.stack([self, self.shifted(s, 0.0, tag + "u"),
-                                  self.shifted(0.0, s, tag + "v")],
-                                 key=f"{self.key}+{tag}stack")
+        tail = EvalContext.stack([self.shifted(s, 0.0, tag + "u"),
+                                  self.shifted(0.0, s, tag + "v")], key=f"{self.key}+{tag}tail")
+        full = EvalContext.stack([self, tail], key=f"{self.key}+{tag}stack")
+        object.__setattr__(full, "head", self)
+        object.__setattr__(full, "tail", tail)
+        return full
 
     @staticmethod
     def stack(parts: list[EvalContext], key: str | None = None) -> EvalContext:

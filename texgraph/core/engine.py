@@ -253,10 +253,15 @@ class Engine:
                 continue
             key = (hashes[nid], ctx.key)
             hit = self.cache.get(key)
+            head = self._head_hit(graph, nid, ctx, hashes) if hit is None else None
             if hit is not None:
                 results[nid] = hit
                 stats.nodes_cached += 1
                 stats.cached.append(nid)
+            elif head is not None:  # known on the stack's head: evaluate the tail only
+                tail = self._run(graph, ctx.tail, [nid], stats, hashes=hashes)[nid]
+                results[nid] = {k: np.concatenate([head[k], tail[k]]) for k in head}
+                self.cache.put(key, results[nid])
             else:
                 results[nid] = self._eval_node(graph, nid, ctx, results, stats, hashes)
                 self.cache.put(key, results[nid])
@@ -265,6 +270,14 @@ class Engine:
                 if pending[up] == 0 and up not in keep:
                     results.pop(up, None)
         return results
+
+    def _head_hit(self, graph: Graph, nid: str, ctx: EvalContext, hashes: dict[str, str]
+                  ) -> dict[str, np.ndarray] | None:
+        """The node's cached outputs on the head of a differential stack ``ctx``, when the
+        node may be evaluated on part of the samples (not ``global``)."""
+        if ctx.head is None or ctx.tail is None or graph.nodes[nid].spec.spatial == "global":
+            return None
+        return self.cache.get((hashes[nid], ctx.head.key))
 
     @staticmethod
     def _direct_links(graph: Graph, nid: str) -> set[str]:

@@ -11,6 +11,7 @@ from texgraph import _moved
 from texgraph.kernels import compile_cache as _compile_cache
 
 CACHE_RULE = _compile_cache.configure()
+VECTOR_RULE = _compile_cache.configure_vectors()
 
 # The declaration API first: plugin modules (texgraph.plugins) import it while the rest of the
 # package is still being imported.

@@ -22,6 +22,7 @@ import tempfile
 from pathlib import Path
 
 ENV = "TEXGRAPH_CACHE_DIR"
+VECTOR_ENV = "TEXGRAPH_VECTOR_WIDTH"  # "256" keeps LLVM's default tuning on AVX-512 machines
 _SOURCES = Path(__file__).resolve().parent.parent  # the texgraph package folder
 
 
@@ -64,3 +65,29 @@ def cache_dir() -> str:
     if config.CACHE_DIR:
         return str(config.CACHE_DIR)
     return str(_SOURCES / "*" / "__pycache__")
+
+
+def configure_vectors() -> str:
+    """Let LLVM use 512-bit vectors on CPUs with AVX-512; returns the rule that applied
+    (``NUMBA_CPU_FEATURES``, ``256``, ``host`` or ``512``).
+
+    LLVM tunes Skylake-AVX512 and its successors to prefer 256-bit vectors (the
+    ``prefer-256-bit`` tuning flag), so numba's loops over float32 lanes ran 8 wide where the
+    CPU has 16: the fractal kernels measured 2x faster per core with the flag off
+    (bench/noise.py ``--asm`` shows the widths). Must run before the first kernel compiles
+    (the target machine is made then); numba's own ``NUMBA_CPU_FEATURES`` wins, and
+    ``TEXGRAPH_VECTOR_WIDTH=256`` keeps LLVM's default. The features are part of every cache
+    entry's key, so entries compiled either way never mix."""
+    from numba.core import config
+
+    if os.environ.get("NUMBA_CPU_FEATURES") or config.CPU_FEATURES:
+        return "NUMBA_CPU_FEATURES"
+    if os.environ.get(VECTOR_ENV, "").strip() == "256":
+        return "256"
+    import llvmlite.binding as ll
+
+    features = ll.get_host_cpu_features()
+    if not features.get("avx512f"):
+        return "host"
+    config.CPU_FEATURES = features.flatten() + ",-prefer-256-bit"
+    return "512"

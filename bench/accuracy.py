@@ -719,7 +719,8 @@ def write_doc(tables, extra, a, path, load, seconds):
         "![speed against error, one panel per knob, Pareto front in red](accuracy.png)", "",
         "## Defaults and why", "",
         "| knob | default | recommendation |", "|---|---|---|",
-        f"| octave limiting | `antialias: auto`, cut at lattice frequency 1..2 / footprint | "
+        f"| octave limiting | `antialias: auto`, octave weight = box RMS of the footprint, 0 at "
+        f"lattice frequency 4 / footprint | "
         f"RMSE on the receding plane {ap[2]:.4f} (auto) / {op10[2]:.4f} (off) / "
         f"{pp[2]:.4f} (two octaves later still), distant sphere {asp[2]:.4f} / "
         f"{os10[2]:.4f} / {psp[2]:.4f} |",
@@ -736,13 +737,17 @@ def write_doc(tables, extra, a, path, load, seconds):
         f"| preview resolution | 512^2 | render {a.size}^2 while dragging ({upr[1]:.0f} ms vs "
         f"{nat[1]:.0f} ms, RMSE {upr[2]:.4f} vs {nat[2]:.4f} after upsampling), 512^2 on "
         "release |", "",
-        "**Octave limiting.** The fractal nodes fade octave i out while its lattice frequency "
-        "lacunarity^i goes from 1/footprint to 2/footprint "
-        "(`n = (1 - log2 footprint) / log2 lacunarity`, texgraph/noise.py). That is two "
-        "octaves later than pbrt's rule (1/(4 footprint) to 1/(2 footprint)), chosen from "
-        "this report: Perlin noise of lattice frequency f keeps most of its power well below "
-        f"f (measured here, 50 % of it lies below {f50:.2f} f and 90 % below {f90:.2f} f, "
-        "FFTs along random lines), so pbrt's cut removed octaves a pixel still shows and "
+        "**Octave limiting.** The fractal nodes weight octave i (lattice frequency f = "
+        "lacunarity^i, footprint d) by the RMS a box of side d leaves of a Perlin octave, "
+        "1 / sqrt(1 + (f d / 0.837)^2), measured by bench/filtering.py (which also scores "
+        "the alternatives: the old smoothstep from f d = 1 to 2, a wider smoothstep, the "
+        "regression curve), taken to 1 below f d = 1/8 and to 0 at f d = 4 "
+        "(texgraph/kernels/octave_fade.py, texgraph/noise.py). The earlier rules: pbrt's "
+        "cut (1/(4 footprint) to 1/(2 footprint)) and then a smoothstep from 1/footprint "
+        "to 2/footprint. Perlin noise of lattice frequency f keeps most of its power well "
+        f"below f (measured here, 50 % of it lies below {f50:.2f} f and 90 % below "
+        f"{f90:.2f} f, FFTs along random lines), so pbrt's cut removed octaves a pixel "
+        "still shows and "
         "lost to point sampling against the box-filtered reference (an earlier run of this "
         "report: 0.0232 vs 0.0073 on the receding plane). Moving the cut two octaves later "
         f"still (emulated by footprint x 0.25) wins {wins_prop} of {len(frac_prop)} fractal "

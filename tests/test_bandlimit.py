@@ -114,13 +114,15 @@ def test_band_limited_octaves_fade_smoothly_with_the_footprint():
     p = np.random.default_rng(3).uniform(-20, 20, (64, 3))
     steps = {}
     for k in (400, 800):
-        fws = np.geomspace(1e-4, 2.0, k)
+        fws = np.geomspace(1e-4, 4.0, k)
         vals = np.stack([noise.fbm3(p, octaves=12.0, footprint=f, precision="double")
                          for f in fws])
         assert np.isfinite(vals).all()
-        assert np.abs(vals[-1]).max() < 1e-12  # everything faded at a footprint of 2 cells
+        # everything faded at a footprint of 4 cells (lattice frequency 1 at f d = 2**2)
+        assert np.abs(vals[-1]).max() < 1e-12
         steps[k] = np.abs(np.diff(vals, axis=0)).max()
-        # octave i's weight is a smoothstep (slope <= 1.5) of log2(1 / footprint), |noise| <= 1
+        # octave i's weight has slope <= 1.5 in log2(1 / footprint) (measured max 0.9),
+        # |noise| <= 1
         dlog = np.log2(fws[1] / fws[0])
         assert steps[k] <= 1.5 * dlog * sum(0.5 ** i for i in range(12))
     assert steps[800] < 0.6 * steps[400]  # continuous: refining the zoom halves the steps
@@ -215,10 +217,22 @@ def test_band_limited_is_closer_to_the_256spp_reference(node_type, params, where
 
 # --- marble's vein filter against its formula ------------------------------------------------
 
-def _marble_reference(ctx, s, octaves=8.0, freq=5.0, amp=4.0, cut=2.0, grad2=1.5):
+def _fade(x):
+    """texgraph/kernels/octave_fade.py's octave weight at x = log2(f d), written out: the
+    RMS a box of side d keeps of an octave, 1 / sqrt(1 + (f d / 0.837)^2), taken to 1 below
+    x = -3 and to 0 at x = 2 by smoothsteps one unit wide."""
+    def sm(t):
+        t = np.clip(t, 0.0, 1.0)
+        return t * t * (3 - 2 * t)
+    rms = 1.0 / np.sqrt(1.0 + (2.0 ** np.minimum(x, 60.0) / 0.837) ** 2)
+    return (1.0 - (1.0 - rms) * sm(x + 3.0)) * sm(2.0 - x)
+
+
+def _marble_reference(ctx, s, octaves=8.0, freq=5.0, amp=4.0, cut=2.0, rb=0.704):
     """kernels/pattern.py ``marble`` written out in float64 NumPy (direction x, lacunarity 2,
-    gain 0.5, so (gain lacunarity)^2 = 1 and the kept octaves' slope variance is n); Var |n|
-    from the measured E|n| and E[n^2] the turbulence fades to."""
+    gain 0.5): the phase spread amp^2 Var|n| sum_o 0.25^o (1 - 2 w_o R_o + w_o^2), with w_o
+    the turbulence's octave weight and R_o = 1 / (1 + (2^o s_rms / rb)^2); Var |n| from the
+    measured E|n| and E[n^2] the turbulence fades to."""
     var_abs = SQ_MEAN3 - ABS_MEAN3 ** 2
     q = ctx.p * s
     fw = ctx.dp_width.astype(np.float64) * s * cut
@@ -228,15 +242,17 @@ def _marble_reference(ctx, s, octaves=8.0, freq=5.0, amp=4.0, cut=2.0, grad2=1.5
     du, dv = ctx.dpdu.astype(np.float64), ctx.dpdv.astype(np.float64)
     qx = (du * dx[:, :1] + dv * dx[:, 1:]) * s
     qy = (du * dy[:, :1] + dv * dy[:, 1:]) * s
-    n = np.clip(1.0 - np.log2(np.where(fw > 0, fw, 1.0)), 0.0, octaves)
-    n = np.where(fw > 0, n, octaves)
     len2 = (qx ** 2).sum(1) + (qy ** 2).sum(1)
     kb = np.sinc(freq * qx[:, 0] / 2 / np.pi) * np.sinc(freq * qy[:, 0] / 2 / np.pi)
     none = len2 == 0  # no tangents: the footprint stands in for both axes
     kb = np.where(none, np.sinc(freq * fw / 2 / np.pi), kb)
     len2 = np.where(none, fw * fw, len2)
-    dropped = (0.25 ** n - 0.25 ** octaves) / 0.75
-    s2 = amp ** 2 * (var_abs * dropped + grad2 * n * len2 / 36.0)
+    spread = 0.0
+    for o in range(int(np.ceil(octaves))):
+        w = np.where(fw > 0, _fade(np.log2(np.where(fw > 0, fw, 1.0)) + o), 1.0)
+        r = 1.0 / (1.0 + 4.0 ** o * len2 / 2.0 / rb ** 2)
+        spread = spread + 0.25 ** o * (1.0 - 2.0 * w * r + w * w)
+    s2 = amp ** 2 * var_abs * spread
     return 0.5 + 0.5 * np.sin(freq * q[:, 0] + amp * t) * kb * np.exp(-0.5 * s2)
 
 

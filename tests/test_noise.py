@@ -14,6 +14,7 @@ import pytest
 
 from texgraph import noise
 from texgraph.kernels.gradient_noise import ABS_MEAN3, OCTAVE_SHIFT, SQ_MEAN3
+from texgraph.kernels.octave_fade import _STEP, WIDTH, X_FULL, X_TOP, fade_of
 
 KEN = [151, 160, 137, 91, 90, 15, 131, 13, 201, 95, 96, 53, 194, 233, 7, 225, 140, 36, 103, 30,
        69, 142, 8, 99, 37, 240, 21, 10, 23, 190, 6, 148, 247, 120, 234, 75, 0, 26, 197, 62, 94,
@@ -120,15 +121,14 @@ class Oracle:
 
     def fractal(self, pt, mode="fbm", octaves=6.0, lac=2.0, gain=0.5, period=0, fw=0.0,
                 offset=1.0, feedback=2.0):
-        na = (1 - math.log2(fw)) / math.log2(lac) if fw > 0 else 99.0
+        na = (X_TOP - math.log2(fw)) / math.log2(lac) if fw > 0 else 99.0
         acc, prev, f, amp = 0.0, 1.0, 1.0, 1.0
         for o in range(math.ceil(octaves)):
             wu = min(1.0, octaves - o)
             per = max(1, round(period * f)) if period else 0
             q = [c * f + o * s for c, s in zip(pt[:3], OCTAVE_SHIFT, strict=True)]
             n = (self.noise4(*q, pt[3] * f, per) if len(pt) == 4 else self.noise3(*q, per))
-            t = min(max(na - o, 0.0), 1.0)
-            aa = t * t * (3 - 2 * t)
+            aa = fade_weight(na - o)
             if mode == "fbm":
                 acc += amp * wu * aa * n
             elif mode == "turbulence":
@@ -142,6 +142,24 @@ class Oracle:
             f *= lac
             amp *= gain
         return acc
+
+
+def fade_weight(t):
+    """The documented octave weight: ``fade_of(X_TOP - t)`` sampled every _STEP octaves and
+    interpolated linearly, 0 for t <= 0 and 1 for t >= WIDTH (texgraph/kernels/octave_fade)."""
+    t = min(max(t, 0.0), WIDTH)
+    grid = np.arange(int(WIDTH / _STEP) + 1) * _STEP
+    table = fade_of(X_TOP - grid)
+    table[0], table[-1] = 0.0, 1.0
+    return float(np.interp(t, grid, table))
+
+
+def test_fade_table_follows_its_closed_form():
+    x = np.linspace(X_FULL - 1.0, X_TOP + 1.0, 2001)
+    got = np.array([fade_weight(X_TOP - v) for v in x])
+    assert np.abs(got - fade_of(x)).max() < 1e-3
+    assert fade_weight(X_TOP - X_FULL) == 1.0 and fade_weight(0.0) == 0.0
+    assert np.all(np.diff(got) <= 1e-12)  # less and less of an octave as f d grows
 
 
 ORACLE = Oracle(0)
@@ -323,12 +341,16 @@ def test_band_limit_zero_footprint_is_full_and_large_drops_octaves():
     full = noise.fbm3(p, octaves=6)
     assert np.array_equal(noise.fbm3(p, octaves=6, footprint=0.0), full)
     assert np.array_equal(noise.fbm3(p, octaves=6, footprint=np.zeros(4000)), full)
-    # lacunarity 2: footprint 2**(1 - k) leaves exactly k octaves, half-way fades the next
-    assert np.abs(noise.fbm3(p, octaves=6, footprint=2.0**-2) - noise.fbm3(p, octaves=3)).max() \
+    # lacunarity 2: octave o (f = 2**o) weighs fade_weight(X_TOP - log2(f d)); fbm's faded
+    # remainder is 0, so the sum is each octave (a difference of plain sums) times its weight
+    octs = [noise.fbm3(p, octaves=k).astype(np.float64) for k in range(7)]
+    for d in (2.0**-2, 2.0**-2.5, 2.0**-6, 0.3):
+        want = sum(fade_weight(X_TOP - (o + math.log2(d))) * (octs[o + 1] - octs[o])
+                   for o in range(6))
+        assert np.abs(noise.fbm3(p, octaves=6, footprint=d) - want).max() < 2e-6, d
+    # footprints below 2**(X_FULL - 5) leave the 6 octaves whole
+    assert np.abs(noise.fbm3(p, octaves=6, footprint=2.0**(X_FULL - 5.5)) - octs[6]).max() \
         < 1e-6
-    f3, f4 = noise.fbm3(p, octaves=3), noise.fbm3(p, octaves=4)
-    half = noise.fbm3(p, octaves=6, footprint=2.0**-2.5)
-    assert np.abs(half - (f3 + 0.5 * (f4 - f3))).max() < 1e-6
     assert np.array_equal(noise.fbm3(p, footprint=1e3), np.zeros(4000, np.float32))
     ref = np.array([ORACLE.fractal(q, "turbulence", fw=0.03) for q in p[:60]])
     assert np.abs(noise.turbulence3(p[:60], footprint=0.03) - ref).max() < 4e-6

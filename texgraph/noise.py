@@ -29,18 +29,21 @@ Calling conventions
   octave weighted by clamp(feedback * previous, 0, 1)). No normalisation: with gain g and n
   octaves, fbm is bounded by about +-(1 - g**n) / (1 - g) (values mostly stay within half of
   that), turbulence by [0, that], ridged by [0, offset**2 * that].
-* ``footprint`` (band limiting): the sample spacing in noise units (scalar or per sample,
-  broadcast; float32 inside). Octave i is faded out with a smoothstep as its lattice
-  frequency lac**i passes from 1 / footprint to 2 / footprint: the octave count is
-  n = (1 - log2(footprint)) / log2(lac). That is two octaves later than pbrt-v4's
-  n = -1 - log2(footprint) (lattice frequency at Nyquist): Perlin noise of lattice frequency f
-  keeps most of its power well below f (half below 0.31 f, 90 % below 0.67 f), so pbrt's
-  cut removes detail a pixel still shows, and measured against a 256-sample-per-pixel
-  reference it was further off than point sampling (docs/accuracy.md). A faded octave is replaced
-  by its mean: 0 for fbm, E|n| for turbulence, E(offset - |n|)**2 times the feedback weight
-  for ridged (the mean of a fully filtered ridged sum is ~7% above the true mean for the
-  defaults; turbulence's is within 3%). Octaves faded for a whole block of samples are not
-  computed at all. ``None`` or 0 = no limit.
+* ``footprint`` (band limiting): the sample spacing d in noise units (scalar or per sample,
+  broadcast; float32 inside). Octave i (lattice frequency f = lac**i, x = log2(f d)) is
+  weighted by the RMS a box filter of side d leaves of a Perlin octave, measured
+  (bench/filtering.py) and used in the closed form 1 / sqrt(1 + (f d / 0.837)**2): 0.99 at
+  f d = 1/8, 0.64 at f d = 1, 0.39 at f d = 2; it is taken to 1 below f d = 1/8 and to 0 at
+  f d = 4 by smoothsteps one unit of x wide (``texgraph.kernels.octave_fade``, ``fade_of``).
+  For lacunarity 2 the weight runs over exactly these x; for other lacunarities the table
+  spans the same five octaves. Octaves with f d >= 4 are not computed (the old rule,
+  a smoothstep from f d = 1 to 2, stopped one octave earlier and kept octaves at full weight
+  up to f d = 1: 1.1-1.4x closer than point sampling against the box-filtered reference,
+  this rule 1.3-2.0x; docs/accuracy.md). A faded octave's remainder is replaced by its
+  mean: 0 for fbm, E|n| for turbulence, E(offset - |n|)**2 times the feedback weight for
+  ridged (the mean of a fully filtered ridged sum is ~7% above the true mean for the
+  defaults; turbulence's is within 3%). Octaves at weight 0 for a whole block of samples
+  are not computed at all. ``None`` or 0 = no limit.
 
 Ranges: perlin3 is within about [-1, 1] (measured extremes +-0.998 over 2**24 points),
 perlin2 = perlin3(x, y, 0) (the reference noise on the z = 0 plane) likewise, perlin4 within

@@ -20,7 +20,7 @@ from texgraph.kernels import fastmath as fm
 from texgraph.kernels.cells import M32, cell_hash
 from texgraph.kernels.gradient_noise import BLOCK
 from texgraph.kernels.lowlevel import lut, stack_array
-from texgraph.kernels.octave_fade import octave_count
+from texgraph.kernels.octave_fade import aa_weight, fade_top
 
 MAX_ROWS = 64
 _TINY = 1e-12
@@ -207,30 +207,30 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
     differentials and tangents): the phase is taken as linear across the pixel, so the base
     term gives sinc(freq (d . qx) / 2) sinc(freq (d . qy) / 2) -- anisotropic, unlike the
     isotropic footprint, so veins across a receding plane's long axis stay sharp. The
-    turbulence's own phase is random: its kept octaves (n of them, the fractal kernels'
-    count for the footprint fw) add a Gaussian gradient of variance amp^2 grad2
-    sum_{i<n} r2^i (r2 = (gain lac)^2) per unit length, spread over the pixel as
-    (|qx|^2 + |qy|^2) / 36 (a box has variance 1/12, each axis sees a third of an isotropic
-    gradient); the dropped octaves (replaced by their mean in turb) add variance amp^2
-    var_abs sum_{n<=i<octaves} g2^i to the phase. A Gaussian phase spread s2 averages the
-    sine to sin(phase) exp(-s2 / 2). Without tangents (qx = qy = 0) the footprint fw stands
-    in for both axes. fw (N,) float32: the footprint in pattern units (0 = none); duv_dx,
-    duv_dy (N * 2,) and dpdu, dpdv (N * 3,) float32, flattened; with ``uniform`` they hold
-    one sample's values for all (a bake)."""
-    r2_one = abs(r2 - 1.0) < 1e-9
-    g2_one = abs(g2 - 1.0) < 1e-9
-    consts = (np.log2(max(g2, 1e-300)), np.log2(max(r2, 1e-300)), g2 ** octaves,
-              0.0 if g2_one else 1.0 / (1.0 - g2), 0.0 if r2_one else 1.0 / (r2 - 1.0))
+    turbulence inside the pixel differs from the value sampled at its centre by a random
+    phase, taken as Gaussian: its variance is amp^2 Var|n| sum_o a_o^2 (1 - 2 w_o R_o +
+    w_o^2), where a_o = gain^o min(1, octaves - o) is octave o's amplitude, w_o the weight
+    the turbulence gave it (``octave_fade.aa_weight`` of the footprint fw: 1 kept, 0 replaced
+    by its mean) and R_o = 1 / (1 + (f_o s / TURB_R_B)^2) the regression of |noise| over the
+    pixel on its centre value (f_o = lac^o, s = sqrt((|qx|^2 + |qy|^2) / 2) the pixel's RMS
+    side; measured, bench/filtering.py). A Gaussian phase spread s2 averages the sine to
+    sin(phase) exp(-s2 / 2). Without tangents (qx = qy = 0) the footprint fw stands in for
+    both axes. fw (N,) float32: the footprint in pattern units (0 = none); duv_dx, duv_dy
+    (N * 2,) and dpdu, dpdv (N * 3,) float32, flattened; with ``uniform`` they hold one
+    sample's values for all (a bake). r2 and grad2 are not read (the slope of the kept
+    octaves is in R_o)."""
+    lac2 = fm.exp2_coarse(2.0 / max(inv_log_lac, 1e-9))
     ph, res = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
     ax, ay = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
     l2, dd = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
     kk = stack_array(BLOCK, np.float64)
-    args = (freq, amp, inv_log_lac, octaves, var_abs, grad2, consts)
+    args = (freq, amp, inv_log_lac, octaves, var_abs, g2, lac2)
     per_sample = filt and not uniform
     k0 = 1.0
     if filt and uniform:  # one footprint for all samples (a bake): one filter factor
-        d, a, b, len2 = _vein_inputs(0, m, lin, fw, duv_dx, duv_dy, dpdu, dpdv)
-        k0 = _vein_k(d, a, b, len2, args, r2_one, g2_one)
+        dd[0], ax[0], ay[0], l2[0] = _vein_inputs(0, m, lin, fw, duv_dx, duv_dy, dpdu, dpdv)
+        _vein_k(1, dd, ax, ay, l2, kk, args)
+        k0 = kk[0]
     if not per_sample:
         for j in range(BLOCK):
             kk[j] = k0
@@ -246,8 +246,7 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
             for j in range(nb):
                 dd[j], ax[j], ay[j], l2[j] = _vein_inputs(b0 + j, m, lin, fw, duv_dx, duv_dy,
                                                           dpdu, dpdv)
-            for j in range(nb):
-                kk[j] = _vein_k(dd[j], ax[j], ay[j], l2[j], args, r2_one, g2_one)
+            _vein_k(nb, dd, ax, ay, l2, kk, args)
         big = 0
         for j in range(nb):
             res[j] = fm.sin(ph[j]) * kk[j]
@@ -262,17 +261,35 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
             out[b0 + j] = np.float32(min(max(0.5 + 0.5 * res[j], 0.0), 1.0))
 
 
+# R_o's scale (``marble``): |noise| of lattice frequency f box-filtered over a square of side
+# s keeps a regression of 1 / (1 + (f s / TURB_R_B)^2) on its centre value (fit at f s = 1,
+# measured 0.33; within 0.05 of the measured curve for f s in [1/8, 4], bench/filtering.py).
+TURB_R_B = 0.704
+
+
 @njit(forceinline=True, nogil=True, error_model="numpy")
-def _vein_k(d, ax, ay, len2, args, r2_one, g2_one):
-    """The filter factor K of one sample (see ``marble``): footprint d (finite, >= 0), the
-    screen axes' lengths across the veins ax, ay and their squared pattern-space lengths
-    summed, len2; branch-free."""
-    freq, amp, inv_log_lac, octaves, var_abs, grad2, consts = args
-    log2_g2, log2_r2, g2_oct, inv_1mg2, inv_r2m1 = consts
-    n = min(max(octave_count(d, inv_log_lac), 0.0), octaves)
-    n = n if d > 0.0 else octaves
-    kb = fm.sinc2(0.5 * abs(freq * ax), 0.5 * abs(freq * ay))
-    dropped = octaves - n if g2_one else (fm.exp2_coarse(n * log2_g2) - g2_oct) * inv_1mg2
-    kept = n if r2_one else (fm.exp2_coarse(n * log2_r2) - 1.0) * inv_r2m1
-    s2 = amp * amp * (var_abs * max(dropped, 0.0) + grad2 * kept * len2 * (1.0 / 36.0))
-    return kb * fm.exp2_coarse(-0.5 / fm._LN2 * min(s2, 1e4))
+def _vein_k(nb, dd, ax, ay, l2, kk, args):
+    """kk[j] = the filter factor K of sample j < nb (see ``marble``) from its footprint
+    dd[j] (finite, >= 0), the screen axes' lengths across the veins ax[j], ay[j] and their
+    squared pattern-space lengths summed, l2[j]. Octaves outside, samples inside, so the
+    sample loops vectorise; dd, ax, ay, l2 are overwritten."""
+    freq, amp, inv_log_lac, octaves, var_abs, g2, lac2 = args
+    for j in range(nb):
+        kk[j] = fm.sinc2(0.5 * abs(freq * ax[j]), 0.5 * abs(freq * ay[j]))
+        d = dd[j]
+        ax[j] = fade_top(d, inv_log_lac) if d > 0.0 else 99.0  # na: the turbulence's fade
+        ay[j] = l2[j] * (0.5 / (TURB_R_B * TURB_R_B))  # (f_o s / TURB_R_B)^2 at o = 0
+        dd[j] = 0.0
+    a2 = 1.0
+    for o in range(int(np.ceil(octaves))):
+        fr = min(1.0, octaves - o)
+        c = a2 * fr * fr
+        for j in range(nb):
+            w = aa_weight(ax[j] - o, np.float64)
+            r = 1.0 / (1.0 + min(ay[j], 1e300))
+            dd[j] += c * (1.0 - 2.0 * w * r + w * w)
+            ay[j] *= lac2
+        a2 *= g2
+    for j in range(nb):
+        s2 = amp * amp * var_abs * dd[j]
+        kk[j] *= fm.exp2_coarse(-0.5 / fm._LN2 * min(s2, 1e4))

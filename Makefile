@@ -74,6 +74,15 @@ bench: $(STAMP)
 	$(PY) bench/schemathesis_cli.py
 	$(PY) bench/accuracy.py
 
+# Two revisions' benchmarks interleaved in one run, as speed-ups with their spread
+# (bench/compare.py): make compare BASE=rev [HEAD=rev] [BENCH="noise.py --runs 5"] [ROUNDS=5]
+# [COMPARE_ARGS='--columns "total ms,fps"']; without HEAD, the working tree as it is now.
+.PHONY: compare
+compare: $(STAMP)
+	@test -n "$(BASE)" || { echo "make compare: set BASE=<git revision>"; exit 2; }
+	$(PY) bench/compare.py $(BASE) $(HEAD) --rounds $(or $(ROUNDS),5) \
+	  $(if $(BENCH),--bench "$(BENCH)") $(COMPARE_ARGS)
+
 figures: $(STAMP)
 	$(PY) tools/figures.py
 

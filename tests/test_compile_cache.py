@@ -2,6 +2,7 @@
 then TEXGRAPH_CACHE_DIR, then next to the sources when writable, else the user's cache."""
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -26,9 +27,12 @@ def _probe(**env) -> list[str]:
 
 
 def test_precedence_of_the_environment_variables(tmp_path):
-    assert _probe()[0] == "in-tree"  # the checkout is writable
+    digest = f"kernels-{compile_cache.source_digest()}"
+    rule, numba_dir, shown = _probe()
+    assert rule == "in-tree" and numba_dir == shown == str(ROOT / "texgraph" / "__pycache__"
+                                                            / digest)  # the checkout is writable
     rule, numba_dir, shown = _probe(TEXGRAPH_CACHE_DIR=str(tmp_path / "tg"))
-    assert rule == "TEXGRAPH_CACHE_DIR" and numba_dir == shown == str(tmp_path / "tg")
+    assert rule == "TEXGRAPH_CACHE_DIR" and numba_dir == shown == str(tmp_path / "tg" / digest)
     rule, numba_dir, _ = _probe(NUMBA_CACHE_DIR=str(tmp_path / "nb"),
                                 TEXGRAPH_CACHE_DIR=str(tmp_path / "tg"))
     assert rule == "NUMBA_CACHE_DIR" and numba_dir == str(tmp_path / "nb")
@@ -42,7 +46,8 @@ def test_read_only_package_falls_back_to_the_user_cache(tmp_path, monkeypatch):
     monkeypatch.setattr(compile_cache, "_writable", lambda folder: False)
     try:
         assert compile_cache.configure() == "user"
-        assert config.CACHE_DIR == str(tmp_path / "texgraph" / "numba")
+        assert config.CACHE_DIR == str(tmp_path / "texgraph" / "numba" /
+                                       f"kernels-{compile_cache.source_digest()}")
         assert compile_cache.cache_dir() == config.CACHE_DIR
     finally:
         config.CACHE_DIR = saved
@@ -53,3 +58,29 @@ def test_writable_check_really_writes(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
     assert not compile_cache._writable(blocker / "sub")  # a file is in the way
+
+
+def test_an_edit_of_any_kernel_source_moves_the_cache(tmp_path):
+    """numba alone keys a kernel by its own file; a helper it inlines from another file
+    (octave_fade into gradient_noise, say) must also give a fresh cache folder."""
+    tree = tmp_path / "texgraph"
+    shutil.copytree(ROOT / "texgraph", tree, ignore=shutil.ignore_patterns("__pycache__"))
+    before = compile_cache.source_digest(tree)
+    assert before == compile_cache.source_digest(ROOT / "texgraph")
+    (tree / "server_notes.txt").write_text("not a kernel source")
+    (tree / "cli" / "__init__.py").write_text("# the CLI holds no kernels\n")
+    assert compile_cache.source_digest(tree) == before
+    helper = tree / "kernels" / "octave_fade.py"
+    helper.write_text(helper.read_text().replace("X_FULL, X_TOP = -3.0, 2.0",
+                                                 "X_FULL, X_TOP = -3.0, 2.5"))
+    assert compile_cache.source_digest(tree) != before
+
+
+def test_old_folders_are_pruned_in_the_package_only(tmp_path, monkeypatch):
+    stale, other = tmp_path / "kernels-0000000000000000", tmp_path / "keep-me"
+    stale.mkdir()
+    other.mkdir()
+    now = compile_cache._versioned(tmp_path, prune=False)
+    assert stale.is_dir()
+    assert compile_cache._versioned(tmp_path, prune=True) == now
+    assert not stale.exists() and other.is_dir()

@@ -2,28 +2,59 @@
 
 The folder, in order of precedence:
 
-1. ``NUMBA_CACHE_DIR``, if set (numba's own variable, read when numba is imported);
+1. ``NUMBA_CACHE_DIR``, if set (numba's own variable, read when numba is imported), as is;
 2. ``TEXGRAPH_CACHE_DIR``, if set: texgraph's variable to move the cache anywhere;
-3. next to the sources (``texgraph/*/__pycache__``, numba's default) when that folder is
-   writable: a checkout or a virtualenv the user owns;
+3. in the package (``texgraph/__pycache__``) when that folder is writable: a checkout or a
+   virtualenv the user owns;
 4. otherwise (a read-only site-packages) the user's cache folder,
    ``$XDG_CACHE_HOME/texgraph/numba`` (``~/.cache/texgraph/numba`` when unset).
 
-``configure()`` must run before any kernel module is imported (texgraph/__init__.py calls it
-first): numba picks a function's cache folder when the function is decorated. Entries are
-keyed by the source file's folder, content hash and the CPU, so a stale or foreign entry is
-recompiled, never used.
+Rules 2-4 use a subfolder ``kernels-<digest>`` named by a hash of every kernel source
+(``source_digest``). Why: numba keys a cached function by its own file's modification time
+and size only, but the kernels inline helpers from other files (lowlevel, octave_fade,
+fastmath ...): after an edit of a helper, numba's own key would keep serving machine code
+built from the old helper. A new digest is a new, empty folder; in the package, the folders
+of older digests are removed. ``configure()`` must run before any kernel module is imported
+(texgraph/__init__.py calls it first): numba picks a function's cache folder when the
+function is decorated. Entries are also keyed by the CPU, so a foreign entry is recompiled,
+never used.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
 ENV = "TEXGRAPH_CACHE_DIR"
 VECTOR_ENV = "TEXGRAPH_VECTOR_WIDTH"  # "256" keeps LLVM's default tuning on AVX-512 machines
 _SOURCES = Path(__file__).resolve().parent.parent  # the texgraph package folder
+
+
+KERNEL_SOURCES = ("kernels", "renderer", "images", "noise.py")  # where numba code lives
+
+
+def source_digest(root: Path = _SOURCES) -> str:
+    """16 hex digits of a hash over the kernel sources under ``root`` (names and bytes)."""
+    h = hashlib.blake2b(digest_size=8)
+    for name in KERNEL_SOURCES:
+        path = root / name
+        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
+        for f in files:
+            if f.is_file():
+                h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _versioned(base: Path, prune: bool) -> str:
+    folder = base / f"kernels-{source_digest()}"
+    if prune and base.is_dir():
+        for old in base.glob("kernels-*"):
+            if old != folder and old.is_dir():
+                shutil.rmtree(old, ignore_errors=True)
+    return str(folder)
 
 
 def user_cache_dir() -> Path:
@@ -49,12 +80,12 @@ def configure() -> str:
         return "NUMBA_CACHE_DIR"
     chosen = os.environ.get(ENV)
     if chosen:
-        config.CACHE_DIR = str(Path(chosen).expanduser().resolve())
+        config.CACHE_DIR = _versioned(Path(chosen).expanduser().resolve(), prune=False)
         return ENV
-    if _writable(_SOURCES / "kernels" / "__pycache__"):
-        config.CACHE_DIR = ""
+    if _writable(_SOURCES / "__pycache__"):
+        config.CACHE_DIR = _versioned(_SOURCES / "__pycache__", prune=True)
         return "in-tree"
-    config.CACHE_DIR = str(user_cache_dir())
+    config.CACHE_DIR = _versioned(user_cache_dir(), prune=False)
     return "user"
 
 
@@ -62,9 +93,7 @@ def cache_dir() -> str:
     """A description of the folder in use, for ``texgraph --version`` and ``warmup``."""
     from numba.core import config
 
-    if config.CACHE_DIR:
-        return str(config.CACHE_DIR)
-    return str(_SOURCES / "*" / "__pycache__")
+    return str(config.CACHE_DIR)
 
 
 def configure_vectors() -> str:

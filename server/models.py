@@ -61,6 +61,11 @@ class RenderRequest(_Request):
     time: Time = 0.0
     format: Literal["png", "json"] = Field("png", description="png: the image; json: base64 "
                                                               "PNG plus stats")
+    coarse: Annotated[int, Field(ge=1, le=8)] = Field(
+        1, description="progressive preview: 1 = the full pass (an ordinary render); f = "
+                       "2..8 = a coarse pass, ceil(width / f) x ceil(height / f) points with "
+                       "the same framing and coarse-pixel footprints, answered upsampled "
+                       "(bilinear) as a width x height image; stats.pass says which")
 
 
 class ExportRequest(_Request):

@@ -8,7 +8,7 @@ import { contract } from "./contract.js";
 import { wireExport } from "./exportmenu.js";
 import { OUTPUTS_ID, emptyGraph, formatJSON } from "./graphdoc.js";
 import {
-  Pump, bakeNodeURL, channelFigures, engineText, problemsOf, statsHTML,
+  PreviewPump, Pump, bakeNodeURL, channelFigures, engineText, problemsOf, statsHTML,
 } from "./preview.js";
 import { postRender, sceneJSON, wireScene } from "./scene.js";
 
@@ -29,8 +29,7 @@ const state = {
   selected: [],
   problems: { render: [], bake: [] },
   warnings: { render: [], bake: [] }, // the graph's: set values that have no effect
-  previewed: null, // engineText of the graph the last preview answer was for
-  dragging: false, // a param slider is held: half-size previews, thumbnails wait
+  dragging: false, // a slider is held: progressive previews, thumbnails wait
 };
 
 // ------------------------------------------------------------------ startup
@@ -58,8 +57,9 @@ async function init() {
     });
   }
   window.texgraphEditor = contract({
-    editor: state.editor, preview, graph: () => state.graph, previewed: () => state.previewed,
-    previews: () => state.previews || 0, load: (g) => setGraph(g, (g && g.name) || "graph") });
+    editor: state.editor, preview, graph: () => state.graph, previewed: () => preview.previewed,
+    previews: () => preview.answers, passes: preview.passes,
+    load: (g) => setGraph(g, (g && g.name) || "graph") });
 
   const picker = $("#example");
   picker.replaceChildren(...examples.examples.map((ex) => {
@@ -119,7 +119,7 @@ function changed(doc, info) {
   if (info.structural) buildInspector();
   if (!state.keepText) writeJSON();
   // a moved node changes ui only: the engine's graph and so the preview stay as they are
-  if (engineText(doc) === state.previewed && !preview.busy) return;
+  if (engineText(doc) === preview.previewed && !preview.busy) return;
   preview.request();
   scheduleChannels();
 }
@@ -212,42 +212,35 @@ const onJSONEdit = debounce(() => {
 }, 350);
 
 // ------------------------------------------------------------------ rendering
-const preview = new Pump(renderPreview);
+// While a slider is held the preview is progressive: a coarse pass sized from the last full
+// pass's server time, then the full image unless a newer edit is waiting (preview.js).
+const preview = new PreviewPump({
+  current: previewRequest, post: postRender, dragging: () => state.dragging,
+  busy: (on) => $("#preview-frame").classList.toggle("busy", on),
+  show: showPreview, fail: previewFailed });
 const channelPump = new Pump(bakeChannels);
 const scheduleChannels = debounce(() => channelPump.request(), 150);
 
-function previewSize() {
-  return parseInt($("#size").value, 10) || 384;
+function previewRequest() {
+  const size = parseInt($("#size").value, 10) || 384;
+  return { graph: state.graph, scene: sceneJSON(), width: size, height: size,
+           time: state.time, format: "json" };
 }
 
-/** While a slider is dragged the preview renders at half size (a quarter of the work), so
- * it keeps up with the drag; the release renders it at full size. */
-async function renderPreview() {
-  const graph = state.graph;
-  const dragging = state.dragging;
-  const text = dragging ? `drag:${engineText(graph)}` : engineText(graph);
-  const size = dragging ? Math.round(previewSize() / 2) : previewSize();
-  const body = { graph, scene: sceneJSON(), width: size, height: size, time: state.time,
-                 format: "json" };
-  const frame = $("#preview-frame");
-  frame.classList.add("busy");
-  const t0 = performance.now();
-  try {
-    const value = await postRender(body);
-    $("#preview").src = `data:image/png;base64,${value.image}`;
-    frame.classList.remove("stale");
-    state.problems.render = [];
-    state.warnings.render = value.warnings || [];
-    $("#stats").innerHTML = statsHTML(value.stats, performance.now() - t0);
-  } catch (err) {
-    frame.classList.add("stale");
-    state.problems.render = problemsOf(err);
-    state.warnings.render = [];
-  } finally {
-    frame.classList.remove("busy");
-    state.previewed = text;
-    state.previews = (state.previews || 0) + 1;
-  }
+function showPreview(value, ms, pass) {
+  $("#preview").src = `data:image/png;base64,${value.image}`;
+  $("#preview-frame").classList.remove("stale");
+  $("#preview-frame").dataset.pass = pass;
+  state.problems.render = [];
+  state.warnings.render = value.warnings || [];
+  $("#stats").innerHTML = statsHTML(value.stats, ms);
+  showAllProblems();
+}
+
+function previewFailed(err) {
+  $("#preview-frame").classList.add("stale");
+  state.problems.render = problemsOf(err);
+  state.warnings.render = [];
   showAllProblems();
 }
 
@@ -323,13 +316,14 @@ function wireControls() {
   $("#upload").addEventListener("change", upload);
   $("#new").addEventListener("click", () => setGraph(emptyGraph(), "untitled"));
   wireExport(() => state.graph, () => state.time);
-  $("#nodes").addEventListener("pointerdown", (e) => {
+  // a drag: any slider held (params, light and exposure, time); the page has no camera orbit
+  document.addEventListener("pointerdown", (e) => {
     if (e.target.matches('input[type="range"]')) state.dragging = true;
   });
   document.addEventListener("pointerup", () => {
     if (!state.dragging) return;
     state.dragging = false;
-    preview.request(); // the full-size render of where the drag ended
+    preview.settle(); // the full image of where the drag ended (when not shown yet)
   });
   if (state.editor) {
     const ed = state.editor;

@@ -5,7 +5,7 @@ import { engineText } from "./preview.js";
 import { sceneJSON } from "./scene.js";
 
 /** `editor` may be null (the canvas library is missing): the graph members still work. */
-export function contract({ editor, preview, graph, previewed, previews, load }) {
+export function contract({ editor, preview, graph, previewed, previews, passes, load }) {
   const ed = editor;
   return {
     graph: () => JSON.parse(JSON.stringify(graph())),
@@ -25,6 +25,16 @@ export function contract({ editor, preview, graph, previewed, previews, load }) 
     problems: () => (ed ? Object.fromEntries(ed.view.problems) : {}),
     thumbnails: () => (ed ? ed.thumbnailsShown() : []),
     previews,
+    /** {pass: "coarse" | "full", factor, ms (server render time)} of the preview image shown
+     * now (null: none yet). */
+    pass: () => (passes.shown ? { ...passes.shown } : null),
+    /** Every preview pass received, oldest first (the last 500). */
+    passes: () => passes.list.map((p) => ({ ...p })),
+    /** The server time a drag's coarse pass aims at, ms (default 40); `ms` sets it. */
+    coarseTarget: (ms) => {
+      if (ms !== undefined) passes.targetMs = ms;
+      return passes.targetMs;
+    },
     scene: () => sceneJSON(), // the preview's scene (geometry: a shape or {type: "mesh", ...})
     undo: () => ed && ed.undo(),
     redo: () => ed && ed.redo(),

@@ -1,7 +1,9 @@
 // The preview render and the channel thumbnails. A Pump keeps one request in flight and,
 // when it returns, sends the newest graph if it changed meanwhile: during a slider drag the
 // preview updates as fast as the service renders, and after the drag at most one stale
-// render arrives before the final one.
+// render arrives before the final one. While a drag is held a run is progressive
+// (`progressive`): a coarse pass first (POST /api/render "coarse": f, docs/service.md), then
+// the full image unless a newer edit is already waiting.
 
 import { ApiError, postJSON } from "./api.js";
 
@@ -31,10 +33,159 @@ export class Pump {
       });
   }
 
+  /** A newer run was asked for while this one is in flight. */
+  get waiting() {
+    return this.again;
+  }
+
   /** Resolves when no request is in flight or asked for. */
   settled() {
     return this.busy ? new Promise((r) => this.idle.push(r)) : Promise.resolve();
   }
+}
+
+export const COARSE_TARGET_MS = 40; // a coarse pass aims at this server time
+export const MAX_COARSE = 8; // the service's largest coarse factor
+
+/** The coarse factor whose pass takes about `targetMs` when the full pass takes `fullMs`
+ * (server time): clamp(ceil(sqrt(fullMs / targetMs)), 1, 8), the work falling with f².
+ * 1 (also for an unknown time) means no coarse pass: a fast graph never shows one. */
+export function coarseFactor(fullMs, targetMs = COARSE_TARGET_MS) {
+  if (!(fullMs > 0) || !Number.isFinite(fullMs)) return 1;
+  return Math.min(MAX_COARSE, Math.max(1, Math.ceil(Math.sqrt(fullMs / targetMs))));
+}
+
+/**
+ * One progressive preview of one edit: `send(factor)` for the coarse pass (factor > 1),
+ * then `send(1)`, the full pass, unless the coarse one failed (`send` resolves false) or
+ * `waiting()` says a newer edit arrived meanwhile (its passes supersede this edit's full
+ * one). Resolves with the factors sent, in order.
+ */
+export async function progressive(factor, send, waiting) {
+  const sent = [];
+  if (factor > 1) {
+    sent.push(factor);
+    if (!(await send(factor)) || waiting()) return sent;
+  }
+  sent.push(1);
+  await send(1);
+  return sent;
+}
+
+/** The server render time of an answer in ms (stats.render_seconds: the part a coarse pass
+ * shrinks; the PNG encoding of the W x H answer is the same for every pass), or null. */
+export function serverMs(st) {
+  return st && st.render_seconds != null ? st.render_seconds * 1000 : null;
+}
+
+/**
+ * The passes a preview has shown: `shown` ({pass, factor, ms: server render time} of the
+ * image on the page), `list`
+ * (every pass received, the last `limit`), `shownKey` (the request key of the image shown),
+ * and the last full pass's server time, from which `factor(pixels)` picks the next drag's
+ * coarse factor (the time scaled by the pixel count: the preview size may have changed)
+ * for a coarse pass of about `targetMs`.
+ */
+export class PassLog {
+  constructor(limit = 500) {
+    this.limit = limit;
+    this.shown = null;
+    this.list = [];
+    this.shownKey = null;
+    this.fullMs = null;
+    this.fullPixels = 0;
+    this.targetMs = COARSE_TARGET_MS;
+  }
+
+  record(st, key, pixels) {
+    const entry = { pass: st.pass === "coarse" ? "coarse" : "full", factor: st.coarse || 1,
+                    ms: serverMs(st) };
+    this.shown = entry;
+    this.shownKey = key;
+    this.list.push(entry);
+    if (this.list.length > this.limit) this.list.shift();
+    if (entry.pass === "full") {
+      this.fullMs = serverMs(st);
+      this.fullPixels = pixels;
+    }
+  }
+
+  /** The image shown is the full pass of the request `key`. */
+  showsFull(key) {
+    return this.shown !== null && this.shown.pass === "full" && this.shownKey === key;
+  }
+
+  factor(pixels) {
+    if (this.fullMs == null || !(this.fullPixels > 0)) return 1;
+    return coarseFactor((this.fullMs * pixels) / this.fullPixels, this.targetMs);
+  }
+}
+
+/**
+ * The preview's Pump. Each run renders `current()` (a POST /api/render body, format json)
+ * with `post(body)`: while `dragging()` holds, progressively (a coarse pass of the factor the
+ * PassLog picks, then the full pass unless a newer edit waits), else the full pass only.
+ * `show(value, ms, pass)` puts an answer on the page, `fail(err)` a refusal, `busy(on)` marks
+ * a pass in flight. `settle()` (a drag ended) asks for the full image of the current request
+ * unless it is the last full image shown. `previewed` is the engine text of the graph the
+ * last answer was for ("coarse:" + text after a coarse image, so that the page contract's
+ * ready() waits for the full one); `answers` counts every answer (coarse ones included).
+ */
+export class PreviewPump extends Pump {
+  constructor({ current, post, dragging, show, fail, busy = () => {} }) {
+    super(null);
+    this.run = () => this.render();
+    this.io = { current, post, dragging, show, fail, busy }; // (Pump has its own busy)
+    this.passes = new PassLog();
+    this.previewed = null;
+    this.answers = 0;
+    this.settling = false;
+  }
+
+  settle() {
+    this.settling = true;
+    this.request();
+  }
+
+  async render() {
+    const body = this.io.current();
+    const text = engineText(body.graph);
+    const key = JSON.stringify([text, body.scene, body.width, body.height, body.time]);
+    const settling = this.settling;
+    this.settling = false;
+    if (settling && this.passes.showsFull(key)) return;
+    const factor = this.io.dragging() ? this.passes.factor(body.width * body.height) : 1;
+    const send = (f) => this.pass(f > 1 ? { ...body, coarse: f } : body, text, key);
+    await progressive(factor, send, () => this.waiting);
+  }
+
+  /** One pass; resolves whether its image was shown (false: refused or failed). */
+  async pass(body, text, key) {
+    this.io.busy(true);
+    const t0 = performance.now();
+    let value = null;
+    let error = null;
+    try {
+      value = await this.io.post(body);
+    } catch (err) {
+      error = err;
+    }
+    this.io.busy(false);
+    this.previewed = value && body.coarse ? `coarse:${text}` : text;
+    this.answers += 1;
+    if (!value) {
+      this.io.fail(error);
+      return false;
+    }
+    this.passes.record(value.stats, key, body.width * body.height);
+    this.io.show(value, performance.now() - t0, this.passes.shown.pass);
+    return true;
+  }
+}
+
+/** "coarse 1/4" or "full": which pass an answer's image is. */
+export function passLabel(st) {
+  return st && st.pass === "coarse" ? `coarse 1/${st.coarse}` : "full";
 }
 
 /** The graph without editor-only data: what the engine sees (and what a preview is of). */
@@ -85,7 +236,7 @@ export async function bakeNodeURL(graph, nodeId, size, time, signal) {
 
 export function statsHTML(st, clientMs) {
   const server = st.times && st.times.total != null ? st.times.total * 1000 : null;
-  const parts = [`render <b>${clientMs.toFixed(0)} ms</b>`];
+  const parts = [`<b>${passLabel(st)}</b>`, `render <b>${clientMs.toFixed(0)} ms</b>`];
   if (server != null) parts.push(`server ${server.toFixed(0)} ms`);
   parts.push(`<b>${st.nodes_evaluated ?? 0}</b> evaluated / <b>${st.nodes_cached ?? 0}</b> cached`);
   if (st.points_shaded != null) parts.push(`${st.points_shaded.toLocaleString()} points`);

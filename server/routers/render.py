@@ -9,6 +9,7 @@ from fastapi.responses import Response
 
 from texgraph import api
 
+from ..coarse import coarse_scene, coarse_size, upsample
 from ..encode import rgba8_png
 from ..errors import ApiError, scene_problems
 from ..images import check_source, scene_sources
@@ -39,7 +40,9 @@ def load_request_scene(data, textures):
     openapi_extra=body_schema("RenderRequest"))
 def render(request: Request, body: bytes = Depends(read_body)) -> Response:
     """Only the visible surface points are evaluated, and only the channels the shading
-    uses; stats report points_shaded, nodes_evaluated / nodes_cached and per-stage times."""
+    uses; stats report points_shaded, nodes_evaluated / nodes_cached and per-stage times.
+    ``coarse`` f > 1: a coarse pass (server/coarse.py), ceil(W / f) x ceil(H / f) points
+    answered as a W x H image; stats ``pass`` ("coarse" / "full") and ``coarse`` (f)."""
     svc = service(request)
     req = parse_body(body, RenderRequest)
     graph = prepare_graph(svc, req.graph, req.width, req.height)
@@ -47,19 +50,28 @@ def render(request: Request, body: bytes = Depends(read_body)) -> Response:
     for field, value in scene_sources(scene):
         check_source(value, None, field, svc.settings)
     load_mesh = scene_loader(scene, store_of(request), svc.settings)  # checked here
-    work = check_graph(graph, svc.settings, req.width * req.height, None, render=True)
+    f = req.coarse
+    cw, ch = coarse_size(req.width, req.height, f)  # (W, H) when f == 1
+    work = check_graph(graph, svc.settings, cw * ch, None, render=True)
     repairs: list[str] = []
 
     def compute():
         meshed, warnings = load_mesh()  # the mesh's data, loaded (or stored) once
         repairs.extend(warnings)
-        return api.render(graph, meshed, req.width, req.height, req.time, output="srgb8",
-                          engine=svc.engine, return_stats=True)
+        if f == 1:  # the full pass: an ordinary render
+            return api.render(graph, meshed, req.width, req.height, req.time,
+                              output="srgb8", engine=svc.engine, return_stats=True)
+        image, stats = api.render(graph, coarse_scene(meshed, req.width, req.height, f), cw,
+                                  ch, req.time, output="srgb8", engine=svc.engine,
+                                  return_stats=True)
+        return upsample(image, req.width, req.height, f), stats
 
     png, info = run_job(svc, compute, rgba8_png, "render_seconds", work)
+    info.update({"pass": "full" if f == 1 else "coarse", "coarse": f})
     if repairs:  # the mesh loader's repairs, told on every render as the renderer does
         info["warnings"] = list(dict.fromkeys([*repairs, *(info.get("warnings") or [])]))
     headers = stats_headers(info)
+    headers.update({"X-Texgraph-Pass": info["pass"], "X-Texgraph-Coarse": str(f)})
     if req.format == "png":
         return Response(png, media_type="image/png", headers=headers)
     return json_answer(req, "image", base64.b64encode(png).decode("ascii"), info, headers,

@@ -219,3 +219,39 @@ def test_wood_rings_matches_numpy():
         got = np.empty(n, np.float32)
         kpw.wood_rings(0, n, q, d, grain, fw, rings, dist, amount, True, got)
         assert _ulps(got, want) <= 1
+
+
+def np_normalize(n):
+    n = np.nan_to_num(n, nan=0.0, posinf=0.0, neginf=0.0)
+    length = np.sqrt(np.einsum("ij,ij->i", n, n))
+    ok = length > 1e-12
+    out = np.empty_like(n)
+    out[ok] = n[ok] / length[ok, None]
+    out[~ok] = (0.0, 0.0, 1.0)
+    return out
+
+
+def test_normalize_and_height_normal_match_numpy():
+    from texgraph.nodes import image_nodes
+
+    rng = np.random.default_rng(4)
+    v = rng.standard_normal((3000, 3)) * 10.0 ** rng.integers(-14, 30, (3000, 1))
+    v[:6] = [[np.nan, 1, 0], [np.inf, 0, 0], [0, 0, 0], [1e-13, 0, 0], [-np.inf, 2, 2],
+             [3e300, 3e300, 0]]
+    np.testing.assert_allclose(image_nodes._normalize(v), np_normalize(v), rtol=1e-15,
+                               atol=1e-300)
+    n = 2000
+    h = np.concatenate([_values(n - len(EDGES)), _values(n - len(EDGES), 5),
+                        _values(n - len(EDGES), 6)])
+    for step in (np.abs(rng.standard_normal(n)) * 1e-3 + 1e-6, np.array([0.01])):
+        strength = -3.5
+        k = strength / np.broadcast_to(step, (n,))
+        hd = h.astype(np.float64)
+        with np.errstate(all="ignore"):
+            want = np.stack([-(hd[n:2 * n] - hd[:n]) * k, -(hd[2 * n:] - hd[:n]) * k,
+                             np.ones(n)], axis=1)
+        got = np.empty((n, 3))
+        from texgraph.kernels import pointwise as kpw
+
+        kpw.height_normal(0, n, h, step, strength, got)
+        np.testing.assert_allclose(got, np_normalize(want), rtol=1e-15, atol=1e-300)

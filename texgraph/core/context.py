@@ -83,8 +83,11 @@ class EvalContext:
 
     def with_time(self, time: float) -> EvalContext:
         parts = [c.with_time(time) if c is not None else None for c in (self.head, self.tail)]
-        return EvalContext(self.uv, self.p, self.duv_dx, self.duv_dy, self.dp_width,
-                           self.dpdu, self.dpdv, float(time), self.grid, self.key, *parts)
+        out = EvalContext(self.uv, self.p, self.duv_dx, self.duv_dy, self.dp_width,
+                          self.dpdu, self.dpdv, float(time), self.grid, self.key, *parts)
+        # same samples: share the built differential stacks (their time is fixed on use)
+        out.__dict__["_stacks"] = self.__dict__.setdefault("_stacks", {})
+        return out
 
     def shifted(self, du, dv, tag: str) -> EvalContext:
         """The same samples moved by (du, dv) in uv (scalars or (N,) arrays) and along the
@@ -110,7 +113,17 @@ class EvalContext:
     def differential_stack(self, step: float) -> EvalContext:
         """This context stacked with copies shifted by +step in u and +step in v (3N samples):
         rows [0, N) centre, [N, 2N) u-shifted, [2N, 3N) v-shifted. Its ``head`` is this
-        context and its ``tail`` the two shifted copies (2N samples)."""
+        context and its ``tail`` the two shifted copies (2N samples). Built once per step
+        for this context and the copies ``with_time`` makes of it (a node reading a
+        differential input asks for it on every evaluation)."""
+        memo = self.__dict__.setdefault("_stacks", {})
+        key = float(step)
+        if key not in memo:
+            memo[key] = self._build_stack(key)
+        built = memo[key]
+        return built if built.time == self.time else built.with_time(self.time)
+
+    def _build_stack(self, step: float) -> EvalContext:
         s = self.differential_step(step)
         tag = f"d({step!r})"
         tail = EvalContext.stack([self.shifted(s, 0.0, tag + "u"),

@@ -219,3 +219,38 @@ def wood_rings(lo, hi, q, d, grain, fw, rings, distortion, amount, filtered, out
         ring = 0.5 - 0.5 * math.cos(2.0 * math.pi * rings * r) * k
         v = ring + amount * np.float64(grain[j])
         out[j] = np.float32(min(max(v, 0.0), 1.0) if v == v else v)
+
+
+@njit(forceinline=True, nogil=True)
+def _unit(x, y, z, out, j):
+    """out[j] = (x, y, z) / |.| with non-finite components read as 0; (0, 0, 1) when the
+    length is <= 1e-12 (texgraph.nodes.image_nodes)."""
+    x = x if abs(x) <= 1.7976931348623157e308 else 0.0  # NaN and +-inf -> 0
+    y = y if abs(y) <= 1.7976931348623157e308 else 0.0
+    z = z if abs(z) <= 1.7976931348623157e308 else 0.0
+    length = math.sqrt(x * x + y * y + z * z)
+    if length > 1e-12:
+        out[j, 0], out[j, 1], out[j, 2] = x / length, y / length, z / length
+    else:
+        out[j, 0], out[j, 1], out[j, 2] = 0.0, 0.0, 1.0
+
+
+@njit(cache=True, nogil=True)
+def normalize3(lo, hi, v, out):
+    """Unit vectors of v (N, 3) float64 (see ``_unit``)."""
+    for j in range(lo, hi):
+        _unit(v[j, 0], v[j, 1], v[j, 2], out, j)
+
+
+@njit(cache=True, nogil=True)
+def height_normal(lo, hi, h, step, strength, out):
+    """Tangent-space normal of a stacked height h (3N,) (centre, +u, +v; float32) by forward
+    differences over step (N,) or (1,) float64: normalize(-dh/du s, -dh/dv s, 1) with
+    s = strength / step, in float64 (texgraph.nodes.image_nodes height_to_normal)."""
+    n = out.shape[0]
+    inc = 1 if step.shape[0] > 1 else 0
+    for j in range(lo, hi):
+        k = strength / step[j * inc]
+        c = np.float64(h[j])
+        _unit(-(np.float64(h[n + j]) - c) * k, -(np.float64(h[2 * n + j]) - c) * k, 1.0,
+              out, j)

@@ -24,6 +24,9 @@ import numpy as np
 from texgraph.core.errors import FieldError
 from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
 from texgraph.images.imageio import ImageError, file_identity, load_image, resolve_path
+from texgraph.kernels import pointwise as kpw
+from texgraph.kernels.lowlevel import readonly as ro
+from texgraph.kernels.parallel import run
 from texgraph.kernels.sample import FILTERS, WRAPS, sample
 
 F32 = np.float32
@@ -122,12 +125,10 @@ register(NodeSpec(
 
 
 def _normalize(n: np.ndarray) -> np.ndarray:
-    n = np.nan_to_num(n, nan=0.0, posinf=0.0, neginf=0.0)
-    length = np.sqrt(np.einsum("ij,ij->i", n, n))
-    ok = length > 1e-12
+    """Unit rows of n (N, 3); non-finite components read as 0, (0, 0, 1) when degenerate."""
+    n = np.ascontiguousarray(n, np.float64)
     out = np.empty_like(n)
-    out[ok] = n[ok] / length[ok, None]
-    out[~ok] = (0.0, 0.0, 1.0)
+    run(kpw.normalize3, n.shape[0], ro(n), out)
     return out
 
 
@@ -160,17 +161,15 @@ register(NodeSpec(
 
 
 def _height_to_normal(ctx, inputs, params):
-    h = np.asarray(inputs["height"], np.float64)
+    h = np.ascontiguousarray(inputs["height"], np.float32)
     n = ctx.n
     if h.shape != (3 * n,):
         raise FieldError("inputs.height", f"expected the stacked (3N,) height, got {h.shape}")
-    s = ctx.differential_step(params["step"])
-    k = params["strength"] / s
+    step = float(params["step"])
+    s = np.array([step]) if step > 0 else ctx.differential_step(step)
     out = np.empty((n, 3))
-    out[:, 0] = -(h[n:2 * n] - h[:n]) * k
-    out[:, 1] = -(h[2 * n:] - h[:n]) * k
-    out[:, 2] = 1.0
-    return {"normal": _normalize(out)}
+    run(kpw.height_normal, n, ro(h), ro(s), float(params["strength"]), out)
+    return {"normal": out}
 
 
 register(NodeSpec(

@@ -2,7 +2,8 @@
 
 Part 1 (always): the render pipeline with a fake ``evaluate`` that returns precomputed channel
 arrays (what an engine cache hit costs at most), per stage, plus the same shading + compositing
-+ sRGB encoding written in plain numpy (the peer, same inputs, same run) and the ratio.
++ sRGB encoding written in plain numpy (the peer, same inputs, same run) and the ratio; and a
+camera orbit step (a new geometry pass per frame) on each analytic shape, constant material.
 Part 2: every example graph (or the given ones) warm, after a one-parameter graph edit, and
 after a light-only scene edit.
 Part 3 (meshes): primary visibility of uv-sphere meshes (100k, 1M triangles) at 512 x 512
@@ -131,6 +132,8 @@ def part1():
 
     _header(f"render pipeline, fake evaluate, {SIZE}x{SIZE} sphere, srgb8")
     _row("cold geometry (camera edit)", _median_stats(light_edit(cold=True)))
+    for shape, t_shape in _camera_edits(scene).items():
+        _row(f"camera edit, constant: {shape}", t_shape)
     t = _median_stats(light_edit())
     _row("light-only edit", t)
     _row("light-only edit + bump (3N height)", _median_stats(light_edit(frozenset({"height"}))))
@@ -146,6 +149,38 @@ def part1():
     p = statistics.median(peer)
     print(f"\nshade + post, {gp.n} visible points: ours {ours * 1e3:.2f} ms, numpy peer "
           f"{p * 1e3:.2f} ms, ratio peer/ours {p / ours:.1f}x")
+
+
+def _camera_edits(scene) -> dict:
+    """A camera orbit step per frame on each analytic shape with a constant material (the
+    pass and the channels are new every frame, nothing else changes): stage medians of RUNS
+    frames per shape, the shapes interleaved frame by frame (after one warm-up round)."""
+    shapes = ("sphere", "plane", "cube", "torus", "sphere_grid")
+    ev = CachedEval(specular=(0.5, 0.5, 0.5), diffuse=(0.6, 0.5, 0.4))
+    rows = {s: [] for s in shapes}
+    for k in range(RUNS + 1):
+        for shape in shapes:
+            s = scene.model_copy(update={"geometry": load_scene({"geometry": shape}).geometry})
+            a = 0.01 * (k + 1)  # radians about y, a new camera (and pass) every frame
+            cam = _orbit(s, a)
+            ev.memo.clear()  # a constant material's arrays are made for each new pass
+            CACHE.clear()  # as a long orbit in steady state: the oldest pass's memory reused
+            _, st = render_scene(s.model_copy(update={"camera": cam}), SIZE, SIZE, ev,
+                                 output="srgb8")
+            if k:
+                rows[shape].append(st["times"])
+    return {s: {x: statistics.median(r[x] for r in rs) for x in STAGES}
+            for s, rs in rows.items()}
+
+
+def _orbit(scene, angle: float):
+    """The scene's default framing turned by ``angle`` radians about the world y axis."""
+    from texgraph.renderer.camera import setup_camera
+
+    pos = setup_camera(scene.camera, scene.geometry, SIZE, SIZE).position
+    c, s = np.cos(angle), np.sin(angle)
+    turned = (c * pos[0] + s * pos[2], pos[1], -s * pos[0] + c * pos[2])
+    return scene.camera.model_copy(update={"position": tuple(float(v) for v in turned)})
 
 
 def _edit_param(data: dict, k: int) -> dict:

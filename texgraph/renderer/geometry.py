@@ -29,21 +29,23 @@ import hashlib
 import json
 import threading
 from collections import OrderedDict
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from texgraph.core.context import EvalContext
-from texgraph.kernels import shapesurface
+from texgraph.kernels import primary, shapesurface
 from texgraph.kernels.parallel import run
 from texgraph.renderer import meshpass
 from texgraph.renderer.camera import CameraSetup, rotation_matrix, screen_samples, setup_camera
-from texgraph.renderer.raycast import CASTERS
 from texgraph.renderer.scene import Mesh, SphereGrid, Torus
 
 MAX_DUV = 0.5  # a footprint wider than half the texture covers all of it anyway
 MAX_DP = 4.0  # object-space footprint clamp (grazing rays hit the tangent plane far away)
-_TWO_PI = 2.0 * np.pi
+_ROW_CHUNK = 16  # rows per parallel chunk of the pixel kernels (a row is W rays)
+_SPARE: list[tuple] = []  # per-ray scratch (t, prim, inside) of finished pixel passes
+_SPARE_LOCK = threading.Lock()
 
 # cube faces +x, -x, +y, -y, +z, -z: (normal, u axis, v axis) with u x v = normal
 _CUBE = np.array([
@@ -132,6 +134,25 @@ def geometry_key(geometry, camera, width: int, height: int, supersample: int = 1
     return "render:" + hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
 
 
+@contextmanager
+def _scratch(m: int):
+    """(t, prim, inside) arrays of m rays, reused across passes: a camera edit is a new pass
+    every frame, and fresh pages cost more here than the cast itself."""
+    with _SPARE_LOCK:
+        k = next((k for k, s in enumerate(_SPARE) if s[0].shape[0] >= m), None)
+        held = None if k is None else _SPARE.pop(k)
+    if held is None:
+        held = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.int8))
+    try:
+        yield tuple(a[:m] for a in held)
+    finally:
+        with _SPARE_LOCK:
+            _SPARE.append(held)
+            if len(_SPARE) > 2:  # keep the two largest
+                _SPARE.sort(key=lambda s: s[0].shape[0])
+                del _SPARE[0]
+
+
 def _grid_centres(g: SphereGrid) -> np.ndarray:
     r, c = np.meshgrid(np.arange(g.rows), np.arange(g.cols), indexing="ij")
     cx = (c.ravel() - (g.cols - 1) / 2.0) * g.spacing
@@ -201,27 +222,44 @@ def build_pass(geometry, camera, width: int, height: int, supersample: int = 1,
     cs = setup_camera(camera, geometry, width, height)
     rot = rotation_matrix(geometry.rotation)
     rt = rot.T
-    ro, rd = _object_rays(cs, rt, width, height, ss)
     m = width * height * ss * ss
     if key is None:
         key = geometry_key(geometry, camera, width, height, ss)
-    diffs = [rt @ v for v in cs.differentials(width, height, ss)]
+    diffs = np.ascontiguousarray([rt @ v for v in cs.differentials(width, height, ss)])
     if isinstance(geometry, Mesh):
+        ro, rd = _object_rays(cs, rt, width, height, ss)
         return _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key)
-    prm, centres = _shape_params(geometry)
-    t = np.empty(m)
-    prim = np.empty(m, np.int32)
-    inside = np.empty(m, np.int8)
-    run(CASTERS[geometry.type], m, prm, ro, rd, t, prim, inside)
+    return _shape_pass(geometry, cs, np.ascontiguousarray(rot), diffs, width, height, ss, key)
 
-    pix = np.flatnonzero(t > 0.0)
-    outs = shapesurface.outputs(len(pix))
-    run(shapesurface.surface_kernel, len(pix), shapesurface.KINDS[geometry.type], prm, centres,
-        _CUBE, np.ascontiguousarray(rot), pix, t, prim, inside, ro, rd,
-        np.ascontiguousarray(diffs), MAX_DP, MAX_DUV, *outs)
-    q, uv, duv_dx, duv_dy, dp_width, dpdu, dpdv, nrm, side, tu, tv, view, pos, lens = outs
-    return _finish(key, width, height, cs, ss, m, pix, uv, q, duv_dx, duv_dy, dp_width, dpdu,
-                   dpdv, nrm, side, tu, tv, view, pos, lens[:, 0], lens[:, 1], prim[pix])
+
+def _shape_pass(geometry, cs, rot, diffs, width, height, ss, key) -> GeometryPass:
+    """An analytic shape's pass: texgraph/kernels/primary.py's row kernels cast every ray
+    and pack the covered ones (row i at the prefix sum of the rows' hit counts) straight
+    into the pass's arrays. Pixel-centre rays (n = 1) are generated in the kernels, from the
+    camera's object-space frame; jittered sub-samples come as ray arrays (a row of the image
+    is then W n^2 rays)."""
+    m = width * height * ss * ss
+    frame = np.ascontiguousarray(object_frame(cs, rot.T))
+    if ss == 1:
+        ro = rd = np.empty((0, 3))
+    else:
+        ro, rd = _object_rays(cs, rot.T, width, height, ss)
+    w = width * ss * ss
+    prm, centres = _shape_params(geometry)
+    kind = shapesurface.KINDS[geometry.type]
+    with _scratch(m) as (t, prim, inside):
+        counts = np.empty(height, np.int64)
+        run(primary.cast_rows, height, kind, prm, frame, cs.ortho, w, height, ro, rd, t, prim,
+            inside, counts, min_chunk=_ROW_CHUNK)
+        first = np.zeros(height, np.int64)
+        np.cumsum(counts[:-1], out=first[1:])
+        n = int(first[-1] + counts[-1])
+        *outs, pix2pt, prim_pt = shapesurface.outputs(n, m)
+        run(shapesurface.surface_rows, height, kind, prm, centres, _CUBE, rot, frame, cs.ortho, w,
+            height, ro, rd, t, prim, inside, first, diffs, MAX_DP, MAX_DUV, pix2pt, prim_pt,
+            *outs, min_chunk=_ROW_CHUNK)
+    return _finish(key, width, height, cs, ss, m, pix2pt, prim_pt, *outs[:-1],
+                   outs[-1][:, 0], outs[-1][:, 1])
 
 
 def _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key) -> GeometryPass:
@@ -251,20 +289,24 @@ def _pack(key, width, height, cs, ss, rot, m, pix, uv, q, duv_dx, duv_dy, dp_wid
     def world(v, dtype=f32):
         return np.ascontiguousarray(_apply(rot, v), dtype)
 
-    return _finish(key, width, height, cs, ss, m, pix, uv, q, duv_dx, duv_dy, dp_width, dpdu,
-                   dpdv, world(normal), side, world(tu), world(tv), world(view),
-                   world(p, np.float64), lu, lv, prim)
-
-
-def _finish(key, width, height, cs, ss, m, pix, uv, q, duv_dx, duv_dy, dp_width, dpdu, dpdv,
-            normal, side, tu, tv, view, p, lu, lv, prim) -> GeometryPass:
-    """The GeometryPass of the covered rays ``pix`` (normal, tu, tv, view, p in world space)."""
-    f32 = np.float32
-    ctx = EvalContext(np.ascontiguousarray(uv), np.ascontiguousarray(q), duv_dx, duv_dy,
-                      dp_width, np.ascontiguousarray(dpdu, f32), np.ascontiguousarray(dpdv, f32),
-                      0.0, (height, width) if len(pix) == m and ss == 1 else None, key)
     pix2pt = np.full(m, -1, np.int32)
     pix2pt[pix] = np.arange(len(pix), dtype=np.int32)
+    return _finish(key, width, height, cs, ss, m, pix2pt, prim, np.ascontiguousarray(q),
+                   np.ascontiguousarray(uv), duv_dx, duv_dy, dp_width,
+                   np.ascontiguousarray(dpdu, f32), np.ascontiguousarray(dpdv, f32),
+                   world(normal), side, world(tu), world(tv), world(view),
+                   world(p, np.float64), lu, lv)
+
+
+def _finish(key, width, height, cs, ss, m, pix2pt, prim, q, uv, duv_dx, duv_dy, dp_width, dpdu,
+            dpdv, normal, side, tu, tv, view, p, lu, lv) -> GeometryPass:
+    """The GeometryPass of the covered rays (``pix2pt``: each ray's point or -1; the rest
+    per point, contiguous, as shapesurface.outputs makes them: normal, tu, tv, view and p in
+    world space)."""
+    f32 = np.float32
+    n = uv.shape[0]
+    ctx = EvalContext(uv, q, duv_dx, duv_dy, dp_width, dpdu, dpdv, 0.0,
+                      (height, width) if n == m and ss == 1 else None, key)
     return GeometryPass(key, width, height, cs, ctx, pix2pt, normal, side.astype(f32, copy=False),
                         tu, tv, view, p, lu.astype(f32, copy=False), lv.astype(f32, copy=False),
                         prim.astype(np.int32, copy=False), ss)

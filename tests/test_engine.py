@@ -388,3 +388,25 @@ def test_differential_stack_reuses_the_head_and_equals_a_fresh_evaluation():
     again, st = eng.evaluate(g, stack.with_time(0.0), ["height"])  # with_time keeps the parts
     assert st.nodes_evaluated == 0 and np.array_equal(again["height"], fresh["height"])
     assert stack.with_time(1.0).tail.time == 1.0
+
+
+def test_a_ramp_edit_in_a_bumped_preview_re_runs_only_the_ramp():
+    """Issue 17: a colour-ramp edit downstream of an expensive noise must not re-run the
+    noise, on the base points nor on the bump's differential stack."""
+    from texgraph.renderer import load_scene
+
+    def g(stop):
+        return graph({"n": {"type": "fbm", "params": {"octaves": 8.0}},
+                      "c": {"type": "color_ramp", "inputs": {"t": "n"}, "params": {
+                          "stops": [[0.0, [0.1, 0.1, 0.1]], [stop, [0.9, 0.5, 0.2]]]}},
+                      "h": {"type": "math", "params": {"op": "multiply"},
+                            "inputs": {"a": "n", "b": 0.05}}},
+                     {"diffuse": "c.color", "height": "h"})
+
+    eng, scene = Engine(), load_scene(None)
+    first, st = texgraph.render(g(1.0), scene, 48, 48, engine=eng, return_stats=True)
+    assert sorted(st.evaluated) == ["c", "h", "n"]
+    edited, st = texgraph.render(g(0.7), scene, 48, 48, engine=eng, return_stats=True)
+    assert st.evaluated == ["c"] and "n" in st.cached
+    fresh = texgraph.render(g(0.7), scene, 48, 48, engine=Engine())
+    assert np.array_equal(edited, fresh) and not np.array_equal(edited, first)

@@ -48,6 +48,7 @@ class Stats:
         d: dict[str, Any] = {
             "nodes_evaluated": self.nodes_evaluated, "nodes_cached": self.nodes_cached,
             "node_times": {k: round(v, 6) for k, v in self.node_times.items()},
+            "evaluated": list(self.evaluated), "cached": list(self.cached),
             "warnings": list(self.warnings), "seconds": round(self.seconds, 6)}
         for key in _RENDER:
             if getattr(self, key) is not None:

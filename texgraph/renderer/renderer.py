@@ -63,7 +63,7 @@ def _overrides(scene: Scene, graph_channels) -> dict[str, tuple[np.ndarray, np.n
 class _Stats:
     def __init__(self):
         self.d = {"nodes_evaluated": 0, "nodes_cached": 0, "node_times": {}, "warnings": [],
-                  "evaluate_calls": []}
+                  "evaluate_calls": [], "evaluated": [], "cached": []}
 
     def warn(self, msg: str) -> None:
         if msg not in self.d["warnings"]:
@@ -77,6 +77,8 @@ class _Stats:
             self.d["node_times"][k] = self.d["node_times"].get(k, 0.0) + float(v)
         for w in st.get("warnings") or ():
             self.warn(str(w))
+        for key in ("evaluated", "cached"):  # node ids, each once, in first-seen order
+            self.d[key].extend(i for i in st.get(key) or () if i not in self.d[key])
         self.d["evaluate_calls"].append({"samples": ctx.n, "channels": list(channels)})
 
 

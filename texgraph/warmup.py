@@ -17,7 +17,9 @@ problems derived from the declarations, not from a list of names:
 
 ``texgraph warmup`` runs it (``make run`` and ``make test`` do, as set-up); ``jobs=2``
 splits the work over two processes, each compiling its share into the shared cache (numba
-writes cache files atomically, so concurrent writers are safe).
+writes cache files atomically, so concurrent writers are safe). The kernels only a mesh
+render uses are lazy (``LAZY_MODULES``): compiled on first use unless ``everything=True``
+(``texgraph warmup --all``). ``bench/compile.py`` measures the per-kernel compile times.
 """
 
 from __future__ import annotations
@@ -200,9 +202,54 @@ def example_jobs() -> list[Job]:
     return graph_jobs(example_graphs())
 
 
-def all_jobs() -> list[Job]:
+# Kernels only a mesh render uses (loader checks, tangents, BVH, rasteriser, mesh surface):
+# the default warm-up leaves them to their first use (``lazy``), ``everything=True`` (``texgraph
+# warmup --all``) compiles them too. Why: they are about a fifth of the cold compile time
+# (bench/compile.py), and neither the service's first preview nor a bake needs them.
+LAZY_MODULES = ("kernels.bvh", "kernels.tangents", "kernels.meshsurface", "kernels.raster")
+
+
+def lazy(job: Job) -> bool:
+    """A job left to ``everything=True``: a render of a mesh geometry (the only jobs that
+    reach the lazy kernels)."""
+    return isinstance((job.scene or {}).get("geometry"), dict)
+
+
+def lazy_kernels() -> set[str]:
+    """The cached kernels declared lazy (``LAZY_MODULES``)."""
+    return {n for n in cached_kernels() if n.rsplit(".", 1)[0] in LAZY_MODULES}
+
+
+def all_jobs(everything: bool = False) -> list[Job]:
+    """The warm-up's jobs: without ``everything``, those of the lazy kernels left out."""
     images = _images()
-    return example_jobs() + node_jobs(images) + scene_jobs(images)
+    jobs = example_jobs() + node_jobs(images) + scene_jobs(images)
+    return jobs if everything else [j for j in jobs if not lazy(j)]
+
+
+def _group(job: Job) -> str:
+    if job.label.startswith(("render ", "example ")):
+        return job.label.split(" ")[0]
+    return job.label.split(" ")[0] + " node"  # the node type
+
+
+def schedule(jobs: list[Job]) -> list[Job]:
+    """The order processes take jobs in (one at a time from a shared queue): the first fbm
+    bake (the fractal kernel nearly every job needs), then the first render (the renderer's
+    kernels, the longest to compile, before it needs the fractal kernel), then one job of
+    each group in turn (node type, renders, examples), so that jobs running at the same
+    time rarely need the same kernel not yet in the cache (both processes would compile it)."""
+    groups: dict[str, list[Job]] = {}
+    for j in jobs:
+        groups.setdefault(_group(j), []).append(j)
+    front = [g[0] for key in ("fbm node", "render") if (g := groups.get(key))]
+    for j in front:
+        groups[_group(j)].remove(j)
+    rest, queues = [], [g for g in groups.values() if g]
+    while queues:
+        rest += [q.pop(0) for q in queues]
+        queues = [q for q in queues if q]
+    return front + rest
 
 
 def run_job(job: Job, engine) -> None:
@@ -269,10 +316,13 @@ def _run_share(jobs: list[Job]) -> dict[str, Any]:
     return {"compiled": compiled, "loaded": loaded, "reached": reached, "failures": failures}
 
 
-def warm_up(processes: int = 1, job_list: list[Job] | None = None) -> Report:
-    """Run every warm-up job (``all_jobs()``), split over ``processes`` when > 1."""
+def warm_up(processes: int = 1, job_list: list[Job] | None = None,
+            everything: bool = False) -> Report:
+    """Run the warm-up jobs (``all_jobs(everything)``, or ``job_list``), over ``processes``
+    taking jobs one at a time in ``schedule`` order when > 1. Without ``everything`` the
+    lazy kernels no job reached are not reported as unreached."""
     t0 = time.perf_counter()
-    work = all_jobs() if job_list is None else job_list
+    work = all_jobs(everything) if job_list is None else job_list
     jobs = max(1, min(int(processes), len(work) or 1))
     if jobs == 1:
         shares = [_run_share(work)]
@@ -280,11 +330,9 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None) -> Report:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        # Interleaved so each process gets a mix of node, example and scene jobs.
-        parts = [work[k::jobs] for k in range(jobs)]
         ctx = multiprocessing.get_context("spawn")  # no fork of a threaded numba process
         with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
-            shares = list(pool.map(_run_share, parts))
+            shares = list(pool.map(_run_share, [[j] for j in schedule(work)]))
     report = Report(jobs=len(work))
     reached: set[str] = set()
     for s in shares:
@@ -293,6 +341,8 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None) -> Report:
         reached |= s["reached"]
         report.failures += s["failures"]
     report.unreached = set(cached_kernels()) - reached
+    if job_list is None and not everything:
+        report.unreached -= lazy_kernels()
     report.seconds = time.perf_counter() - t0
     return report
 

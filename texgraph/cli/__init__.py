@@ -206,8 +206,9 @@ def cmd_warmup(args, out: Output) -> int:
     from texgraph.warmup import default_jobs, warm_up
 
     jobs = args.jobs or default_jobs()
-    report = warm_up(jobs)
-    out.summary.update(report.to_dict(), processes=jobs, cache_dir=cache_dir())
+    report = warm_up(jobs, everything=args.all)
+    out.summary.update(report.to_dict(), processes=jobs, cache_dir=cache_dir(),
+                       everything=args.all)
     out.say(f"warm-up: {report.jobs} jobs in {report.seconds:.1f} s on {jobs} process(es): "
             f"{len(report.compiled)} kernels compiled, {len(report.loaded)} loaded from "
             f"{cache_dir()}")
@@ -312,6 +313,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="compile every kernel into the cache (set-up runs it)")
     w.add_argument("--jobs", type=int, default=0, metavar="N",
                    help="processes (default: the cores, at most 2)")
+    w.add_argument("--all", action="store_true",
+                   help="also the lazy kernels (mesh renders), which otherwise compile on "
+                        "first use")
     w.set_defaults(fn=cmd_warmup)
     sv = sub.add_parser("serve", help="start the editor service")
     sv.add_argument("--host", default="127.0.0.1")

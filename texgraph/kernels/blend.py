@@ -45,6 +45,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from texgraph.kernels.lowlevel import readonly
 from texgraph.kernels.parallel import run
 from texgraph.kernels.shade import F32_MAX
 
@@ -282,8 +283,8 @@ def blend(base, layer, mask, mode: str, opacity: float) -> np.ndarray:
     base = _colors(base, "base", None)
     n = base.shape[0]
     out = np.empty((n, 3), np.float32)
-    run(blend_kernel, n, base, _colors(layer, "layer", n), _mask(mask, n), _opacity(opacity),
-        mode_id(mode), out)
+    run(blend_kernel, n, readonly(base), readonly(_colors(layer, "layer", n)),
+        readonly(_mask(mask, n)), _opacity(opacity), mode_id(mode), out)
     return out
 
 
@@ -293,5 +294,5 @@ def blend_into(acc: np.ndarray, layer, mask, mode: str, opacity: float) -> None:
             or not acc.flags.c_contiguous or not acc.flags.writeable):
         raise ValueError("blend_into: acc must be a writable C-contiguous (N, 3) float32 array")
     n = acc.shape[0]
-    run(blend_kernel, n, acc, _colors(layer, "layer", n), _mask(mask, n), _opacity(opacity),
-        mode_id(mode), acc)
+    run(blend_kernel, n, readonly(acc), readonly(_colors(layer, "layer", n)),
+        readonly(_mask(mask, n)), _opacity(opacity), mode_id(mode), acc)

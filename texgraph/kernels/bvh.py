@@ -333,7 +333,9 @@ def cast_bvh(lo, hi, bounds, child, count, tris, order, ro, rd, out_t, out_tri, 
         best, hit, bu, bv = math.inf, -1, 0.0, 0.0
         sp = 0
         node = 0
-        go = _slab(bounds, 0, ox, oy, oz, ix, iy, iz, best) < math.inf
+        # int64 node indices throughout: a literal 0 or the int32 child entry would each
+        # compile another specialisation of _slab
+        go = _slab(bounds, np.int64(0), ox, oy, oz, ix, iy, iz, best) < math.inf
         while go:
             n = count[node]
             if n > 0:
@@ -363,7 +365,7 @@ def cast_bvh(lo, hi, bounds, child, count, tris, order, ro, rd, out_t, out_tri, 
                         best, hit, bu, bv = t, j, u, v
             else:
                 left = child[node]
-                tl = _slab(bounds, left, ox, oy, oz, ix, iy, iz, best)
+                tl = _slab(bounds, np.int64(left), ox, oy, oz, ix, iy, iz, best)
                 tr = _slab(bounds, left + 1, ox, oy, oz, ix, iy, iz, best)
                 if tl < math.inf or tr < math.inf:
                     near, far, t_far = left, left + 1, tr

@@ -100,7 +100,7 @@ def bricks(lo, hi, q, w, bw, bh, mortar, shift, seed, mask, bid):
         ri = np.int64(min(max(r, -2.0**62), 2.0**62))
         c = np.floor(u + r * shift)
         ci = np.int64(min(max(c, -2.0**62), 2.0**62))
-        bid[i] = np.float32(cell_hash(ri, ci, 0, key) >> 8) * np.float32(1.0 / 16777216.0)
+        bid[i] = np.float32(cell_hash(ri, ci, np.int64(0), key) >> 8) * np.float32(1.0 / 16777216.0)
         if wv <= _TINY:
             val = _pulse_mean(v, v, av) * _pulse_mean(u - 0.5 * wu + r * shift,
                                                       u + 0.5 * wu + r * shift, au)
@@ -228,8 +228,10 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
     per_sample = filt and not uniform
     k0 = 1.0
     if filt and uniform:  # one footprint for all samples (a bake): one filter factor
-        dd[0], ax[0], ay[0], l2[0] = _vein_inputs(0, m, lin, fw, duv_dx, duv_dy, dpdu, dpdv)
-        _vein_k(1, dd, ax, ay, l2, kk, args)
+        # int64, not literal, sample index and count: the per-sample path's specialisation
+        dd[0], ax[0], ay[0], l2[0] = _vein_inputs(np.int64(0), m, lin, fw, duv_dx, duv_dy,
+                                                  dpdu, dpdv)
+        _vein_k(np.int64(1), dd, ax, ay, l2, kk, args)
         k0 = kk[0]
     if not per_sample:
         for j in range(BLOCK):

@@ -90,7 +90,7 @@ def filter_rows(lo, hi, rows, prev, bpp, out):
             for k in range(5):
                 d = (cur - _predict(k, a, b, c)) & 255
                 sums[k] += 256 - d if d > 127 else d
-        best = 0
+        best = np.int64(0)  # not a literal 0: that would compile _predict once more
         for k in range(1, 5):
             if sums[k] < sums[best]:
                 best = k

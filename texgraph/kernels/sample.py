@@ -99,7 +99,7 @@ def _level(data, offsets, widths, heights, k, u, v, mu, mv):
 def _trilinear(data, offsets, widths, heights, lod, u, v, mu, mv):
     top = widths.shape[0] - 1
     if lod <= 0.0:
-        return _level(data, offsets, widths, heights, 0, u, v, mu, mv)
+        return _level(data, offsets, widths, heights, np.int64(0), u, v, mu, mv)
     if lod >= top:
         return _level(data, offsets, widths, heights, top, u, v, mu, mv)
     k = int(np.floor(lod))
@@ -165,7 +165,8 @@ def sample_kernel(lo, hi, data, offsets, widths, heights, uv, dx, dy, filt, mu, 
             elif filt == 0:
                 pr, pg, pb, pa = _nearest(data, 0, w0, h0, pu, pv, mu, mv)
             elif filt == 1:
-                pr, pg, pb, pa = _level(data, offsets, widths, heights, 0, pu, pv, mu, mv)
+                pr, pg, pb, pa = _level(data, offsets, widths, heights, np.int64(0), pu, pv,
+                                        mu, mv)  # int64 0: no literal-0 specialisation
             else:
                 pr, pg, pb, pa = _trilinear(data, offsets, widths, heights, lod, pu, pv, mu, mv)
             r += pr

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from texgraph.images.imagecodec import SRGB8_THRESHOLDS
+from texgraph.kernels.lowlevel import readonly
 from texgraph.kernels.parallel import run
 from texgraph.kernels.shade import F32_MAX
 
@@ -123,6 +124,8 @@ def finish(pix2pt, rgb, alpha, background, bg_img, exposure: float, tonemap: str
     use_img = bg_img is not None
     img = bg_img if use_img else np.zeros((1, 3), np.float32)
     scale = float(2.0 ** exposure)
+    # inputs as read-only views: callers' writable and read-only arrays share one compile
+    pix2pt, rgb, alpha, bg, img = (readonly(np.asarray(a)) for a in (pix2pt, rgb, alpha, bg, img))
     if output == "linear":
         out = np.empty((m, 4), np.float32)
         run(finish_linear_kernel, m, pix2pt, rgb, alpha, bg, img, use_img, scale, out)
@@ -130,8 +133,9 @@ def finish(pix2pt, rgb, alpha, background, bg_img, exposure: float, tonemap: str
         op = TONEMAPS[tonemap]
         code = np.zeros((1, 4), np.uint8)
         if not use_img:  # the background pixel through the same kernel, once
-            finish_srgb8_kernel(0, 1, np.full(1, -1, np.int32), rgb, alpha, bg, img, False,
-                                scale, op, SRGB_THRESHOLDS, code[0], False, code)
+            none = readonly(np.full(1, -1, np.int32))
+            finish_srgb8_kernel(0, 1, none, rgb, alpha, bg, img, False, scale, op,
+                                SRGB_THRESHOLDS, code[0], False, code)
         out = np.empty((m, 4), np.uint8)
         run(finish_srgb8_kernel, m, pix2pt, rgb, alpha, bg, img, use_img, scale, op,
             SRGB_THRESHOLDS, code[0], not use_img, out)

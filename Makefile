@@ -58,7 +58,7 @@ $(TEST_NODE_STAMP): tests/node/package.json tests/node/package-lock.json
 
 # Compile (first time) or load-check every kernel, so no request or test pays for compiling.
 warm: $(STAMP)
-	$(VENV)/bin/texgraph warmup
+	$(VENV)/bin/texgraph warmup --all
 
 run: warm web-deps
 	$(VENV)/bin/texgraph serve --host 127.0.0.1 --port 8000

@@ -25,6 +25,7 @@ from texgraph.core.errors import EvaluationError, FieldError, GraphError, Proble
 from texgraph.core.fileio import using_image_root
 from texgraph.core.graph import Graph, Link, Literal, Ref
 from texgraph.core.stats import Stats
+from texgraph.kernels.lowlevel import readonly
 from texgraph.kernels.parallel import run
 from texgraph.kernels.pointwise import COUNT_CHUNK, count_bad
 
@@ -59,7 +60,8 @@ def sanitize(arr: np.ndarray) -> tuple[np.ndarray, int]:
     flat = arr.reshape(-1) if arr.flags.c_contiguous else None
     if flat is not None and arr.dtype in (np.float32, np.float64):
         counts = np.zeros(max(1, -(-flat.shape[0] // COUNT_CHUNK)), np.int64)
-        run(count_bad, counts.shape[0], flat, arr.dtype.type(FLOAT_LIMIT), counts, min_chunk=1)
+        run(count_bad, counts.shape[0], readonly(flat), arr.dtype.type(FLOAT_LIMIT), counts,
+            min_chunk=1)
         count = int(counts.sum())
     else:
         count = int((~np.isfinite(arr) | (np.abs(arr) > FLOAT_LIMIT)).sum())

@@ -13,6 +13,7 @@ import numpy as np
 from texgraph.core.channels import LUMA
 from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register
 from texgraph.kernels import pointwise as kpw
+from texgraph.kernels.lowlevel import readonly as ro
 from texgraph.kernels.parallel import run
 from texgraph.nodes.transform import TRANSFORM_PARAMS, apply_transform
 
@@ -25,7 +26,7 @@ _RAMP_MODES = ("linear", "constant", "smooth")
 
 def _flat(x) -> np.ndarray:
     """A float input as the kernels take it: contiguous (N,) float32 (read-only is fine)."""
-    return np.ascontiguousarray(x, F32).reshape(-1)
+    return ro(np.ascontiguousarray(x, F32).reshape(-1))
 
 
 def _f(x) -> np.ndarray:
@@ -224,7 +225,8 @@ def color_ramp(t: np.ndarray, stops, interpolation: str) -> tuple[np.ndarray, np
     pos = np.array([s[0] for s in stops], np.float64)
     col = np.array([s[1] for s in stops], np.float64)
     color, value = np.empty((n, 3), F32), np.empty(n, F32)
-    run(kpw.color_ramp, n, t, pos, col, _RAMP_MODES.index(interpolation), LUMA, color, value)
+    run(kpw.color_ramp, n, t, ro(pos), ro(col), _RAMP_MODES.index(interpolation), ro(LUMA),
+        color, value)
     return color, value
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from texgraph.core import diagnostics
 from texgraph.core.channels import CHANNELS
+from texgraph.kernels.lowlevel import readonly as ro
 from texgraph.kernels.parallel import run
 from texgraph.kernels.shade import F32_MAX, perturb_kernel, shade_kernel
 from texgraph.renderer.environment import load_environment
@@ -267,14 +268,17 @@ def _shade(scene: Scene, gp: GeometryPass, ch, use_nmap, use_bump, env) -> np.nd
             step = gp.step(scene.bump_step)
         else:
             h, step = np.zeros(1, np.float32), np.zeros(1)
-        run(perturb_kernel, n, gp.normal, gp.side, gp.tangent, gp.bitangent, nmap, use_nmap,
-            h, step, gp.len_u, gp.len_v, use_bump, float(scene.bump_strength), normal)
+        # inputs always read-only: one compiled specialisation whoever made the arrays
+        run(perturb_kernel, n, *map(ro, (gp.normal, gp.side, gp.tangent, gp.bitangent, nmap)),
+            use_nmap, ro(h), ro(step), ro(gp.len_u), ro(gp.len_v), use_bump,
+            float(scene.bump_strength), normal)
     ambient, lights = pack_lights(scene.lights)
     rgb = np.empty((n, 3), np.float32)
     n_used = np.empty((n, 3), np.float32)
-    run(shade_kernel, n, normal, gp.view, gp.position, _c(ch.get("diffuse"), (n, 3)),
+    run(shade_kernel, n, *map(ro, (
+        normal, gp.view, gp.position, _c(ch.get("diffuse"), (n, 3)),
         _c(ch.get("specular"), (n, 3)), _c(ch.get("shininess"), (n,)),
-        _c(ch.get("ambient"), (n, 3)), _c(ch.get("emission"), (n, 3)), ambient, lights,
+        _c(ch.get("ambient"), (n, 3)), _c(ch.get("emission"), (n, 3)), ambient, lights)),
         scene.model == "blinn-phong", rgb, n_used)
     refl = ch.get("reflectivity")
     if env is not None and refl is not None and float(np.max(refl)) > 0.0:

@@ -36,12 +36,11 @@ def _gram_schmidt(tx, ty, tz, nx, ny, nz):
     return ux, uy, uz, m > 1e-6 * math.sqrt(tx * tx + ty * ty + tz * tz)
 
 
-@njit(cache=True, nogil=True)
-def _step(px, py, pz, fx, fy, fz, ox, oy, oz, dx, dy, dz, diffs, k, max_dp):
-    """geometry._footprint for one point: dp of the neighbour ray (o + diffs[k], d +
-    diffs[k + 1]) on the plane (p, f), |dp| clamped to max_dp."""
-    ax, ay, az = ox + diffs[k, 0], oy + diffs[k, 1], oz + diffs[k, 2]
-    bx, by, bz = dx + diffs[k + 1, 0], dy + diffs[k + 1, 1], dz + diffs[k + 1, 2]
+@njit(inline="always", nogil=True)
+def plane_step(px, py, pz, fx, fy, fz, ax, ay, az, bx, by, bz, max_dp):
+    """dp of the neighbour ray (origin a, direction b) on the plane through p with normal f,
+    |dp| clamped to max_dp; returns (dp, |dp|). On scalars only (shapesurface's module doc:
+    no array arguments in the per-hit helpers)."""
     den = bx * fx + by * fy + bz * fz
     tiny = 1e-6 * math.sqrt(bx * bx + by * by + bz * bz)
     if abs(den) < tiny:
@@ -53,6 +52,15 @@ def _step(px, py, pz, fx, fy, fz, ox, oy, oz, dx, dy, dz, diffs, k, max_dp):
         s = max_dp / m
         qx, qy, qz = qx * s, qy * s, qz * s
     return qx, qy, qz, min(m, max_dp)
+
+
+@njit(cache=True, nogil=True)
+def _step(px, py, pz, fx, fy, fz, ox, oy, oz, dx, dy, dz, diffs, k, max_dp):
+    """geometry._footprint for one point: ``plane_step`` of the neighbour ray
+    (o + diffs[k], d + diffs[k + 1])."""
+    return plane_step(px, py, pz, fx, fy, fz, ox + diffs[k, 0], oy + diffs[k, 1],
+                      oz + diffs[k, 2], dx + diffs[k + 1, 0], dy + diffs[k + 1, 1],
+                      dz + diffs[k + 1, 2], max_dp)
 
 
 @njit(cache=True, nogil=True)

@@ -221,6 +221,18 @@ def _hit(kind, prm0, prm1, prm2, ox, oy, oz, dx, dy, dz):
 
 
 @njit(inline="always", nogil=True)
+def ray_of(arrays, ro, rd, f, ortho, w, h, i, j):
+    """Ray (origin, direction) of pixel (i, j): from the ray arrays ro / rd ((N, 3) or one
+    row for all) when ``arrays``, else made here (``_pixel_ray``)."""
+    if arrays:
+        r = i * w + j
+        jo = r if ro.shape[0] > 1 else 0
+        jd = r if rd.shape[0] > 1 else 0
+        return ro[jo, 0], ro[jo, 1], ro[jo, 2], rd[jd, 0], rd[jd, 1], rd[jd, 2]
+    return _pixel_ray(f, ortho, w, h, i, j)
+
+
+@njit(inline="always", nogil=True)
 def _pixel_ray(f, ortho, w, h, i, j):
     """(origin, D unnormalised) of pixel (i, j); f = the frame as a 12-tuple (module doc)."""
     gx = 2.0 * (j + 0.5) / w - 1.0
@@ -256,13 +268,7 @@ def cast_rows(lo, hi, kind, prm, frame, ortho, w, h, ro, rd, out_t, out_prim, ou
         c = 0
         for j in range(w):
             r = i * w + j
-            if arrays:
-                jo = r if ro.shape[0] > 1 else 0
-                jd = r if rd.shape[0] > 1 else 0
-                ox, oy, oz, dx, dy, dz = (ro[jo, 0], ro[jo, 1], ro[jo, 2], rd[jd, 0],
-                                          rd[jd, 1], rd[jd, 2])
-            else:
-                ox, oy, oz, dx, dy, dz = _pixel_ray(f, ortho, w, h, i, j)
+            ox, oy, oz, dx, dy, dz = ray_of(arrays, ro, rd, f, ortho, w, h, i, j)
             inv = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)  # as raycast normalises
             t, k, ins = _hit(kind, prm0, prm1, prm2, ox, oy, oz, dx * inv, dy * inv,
                              dz * inv)

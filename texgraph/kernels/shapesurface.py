@@ -11,9 +11,9 @@ Why: passing an array to a numba call costs an atomic reference count increment 
 decrement per array per call, even when inlined by LLVM; at 14 output arrays that was most
 of the time per hit (and the threads contended on those counters). The helpers are inlined
 at numba's level (``inline="always"``): as separate functions, returning their tuples cost
-about as much again as their arithmetic. numba keys a cached kernel by its own file's
-content only, so a change to what it inlines from another module (primary's ``_pixel_ray``)
-needs a change here too, or a cleared cache, to take effect.
+about as much again as their arithmetic. What they inline from other modules (primary's
+``ray_of``, meshsurface's ``plane_step``) is covered by the kernel cache's source digest
+(compile_cache), not by numba's own per-file key.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
-from texgraph.kernels.meshsurface import _clamp
-from texgraph.kernels.primary import CUBE, GRID, KINDS, PLANE, SPHERE, _flat, _flat9, _pixel_ray
+from texgraph.kernels.meshsurface import _clamp, plane_step
+from texgraph.kernels.primary import CUBE, GRID, KINDS, PLANE, SPHERE, _flat, _flat9, ray_of
 
 __all__ = ["KINDS", "outputs", "surface", "surface_rows"]
 _TWO_PI = 2.0 * math.pi
@@ -84,23 +84,6 @@ def _frame(kind, big, small, cen, cn, ct, cb, px, py, pz):
 
 
 @njit(inline="always", nogil=True)
-def _step(px, py, pz, fx, fy, fz, ax, ay, az, bx, by, bz, max_dp):
-    """meshsurface._step on scalars (module doc: no array arguments): dp of the neighbour
-    ray (origin a, direction b) on the plane (p, f), |dp| clamped to max_dp."""
-    den = bx * fx + by * fy + bz * fz
-    tiny = 1e-6 * math.sqrt(bx * bx + by * by + bz * bz)
-    if abs(den) < tiny:
-        den = -tiny if den < 0.0 else tiny
-    t = ((px - ax) * fx + (py - ay) * fy + (pz - az) * fz) / den
-    qx, qy, qz = ax + t * bx - px, ay + t * by - py, az + t * bz - pz
-    m = math.sqrt(qx * qx + qy * qy + qz * qz)
-    if m > max_dp:
-        s = max_dp / m
-        qx, qy, qz = qx * s, qy * s, qz * s
-    return qx, qy, qz, min(m, max_dp)
-
-
-@njit(inline="always", nogil=True)
 def _turn(rot, v, s):
     """s * rot @ v (object to world); rot a row-major 9-tuple."""
     return (s * (rot[0] * v[0] + rot[1] * v[1] + rot[2] * v[2]),
@@ -131,10 +114,10 @@ def surface(kind, big, small, cen, cn, ct, cb, rot, dif, max_dp, max_duv, o, r, 
                                          oy + th * dy, oz + th * dz)
     side = -1.0 if ins == 1 else 1.0
     inv_u, inv_v = 1.0 / max(lu, 1e-12), 1.0 / max(lv, 1e-12)
-    ex, ey, ez, wx = _step(p[0], p[1], p[2], n[0], n[1], n[2], ox + dif[0], oy + dif[1],
+    ex, ey, ez, wx = plane_step(p[0], p[1], p[2], n[0], n[1], n[2], ox + dif[0], oy + dif[1],
                            oz + dif[2], rx + dif[3], ry + dif[4], rz + dif[5], max_dp)
     fx = _duv((ex, ey, ez), t, b, inv_u, inv_v, max_duv)
-    ex, ey, ez, wy = _step(p[0], p[1], p[2], n[0], n[1], n[2], ox + dif[6], oy + dif[7],
+    ex, ey, ez, wy = plane_step(p[0], p[1], p[2], n[0], n[1], n[2], ox + dif[6], oy + dif[7],
                            oz + dif[8], rx + dif[9], ry + dif[10], rz + dif[11], max_dp)
     fy = _duv((ex, ey, ez), t, b, inv_u, inv_v, max_duv)
     return (q, (u, v), fx, fy, max(wx, wy), (lu * t[0], lu * t[1], lu * t[2]),
@@ -163,13 +146,7 @@ def surface_rows(lo, hi, kind, prm, centres, cube, rot, frame, ortho, w, h, ro, 
             if not t_hit[r] > 0.0:
                 pix2pt[r] = -1
                 continue
-            if arrays:
-                jo = r if ro.shape[0] > 1 else 0
-                jd = r if rd.shape[0] > 1 else 0
-                ox, oy, oz, rx, ry, rz = (ro[jo, 0], ro[jo, 1], ro[jo, 2], rd[jd, 0],
-                                          rd[jd, 1], rd[jd, 2])
-            else:
-                ox, oy, oz, rx, ry, rz = _pixel_ray(f, ortho, w, h, i, j)
+            ox, oy, oz, rx, ry, rz = ray_of(arrays, ro, rd, f, ortho, w, h, i, j)
             k = prim[r]
             cen, cn, ct, cb = zero, zero, zero, zero
             if kind == GRID:

@@ -447,6 +447,14 @@ def rotate(xs: list, k: int) -> list:
     return xs[k:] + xs[:k]
 
 
+def _cases(results: dict, sizes: list[int]):
+    """(size, samples, case, runs or None) for every size and bake case of part 1, in the
+    tables' order."""
+    for size in sizes:
+        for case in ("inproc", "inproc1", "processes", "threads"):
+            yield size, size * size, case, results[size].get(case)
+
+
 def part12(sizes: list[int], tile: int, rounds: int, ctx: dict) -> None:
     results: dict[int, dict[str, list]] = {}
     bytes_per_sample = None
@@ -509,35 +517,31 @@ def part12(sizes: list[int], tile: int, rounds: int, ctx: dict) -> None:
     workers_of = {"inproc": peer_threads, "inproc1": 1, "processes": WORKERS,
                   "threads": f"1 x {cores} thr"}
     rows = []
-    for size in sizes:
-        res = results[size]
-        n = size * size
-        for case in ("inproc", "inproc1", "processes", "threads"):
-            runs = res.get(case)
-            if not runs:
-                if case == "inproc":
-                    need = n * (bytes_per_sample or 500)
-                    bps = f(bytes_per_sample, ".0f")
-                    rows.append([f"{size}^2", names[case], "–", "not run: the whole image "
-                                 f"needs ~{need / 1e9:.0f} GB (measured {bps} B/sample)",
-                                 "", "", "", "", "", "", "", ""])
-                elif size > BIG and case == "threads":
-                    rows.append([f"{size}^2", names[case], "–", "not run (one run at this "
-                                 "size)", "", "", "", "", "", "", "", ""])
-                continue
-            if case.startswith("inproc"):
-                bake = med(x["seconds"] for x in runs)
-                asm, total = None, bake
-            else:
-                bake = med(x["seconds"]["bake"] for x in runs)
-                asm = med(x["seconds"]["assemble"] for x in runs)
-                total = med(x["seconds"]["total"] for x in runs)
-            rate = n / bake
-            up = rate / peer if peer else None
-            eff = rate / one / cores if one else None
-            rows.append([f"{size}^2", names[case], workers_of[case], f(bake, ".1f"),
-                         f(asm, ".1f"), f(total, ".1f"), f(rate / 1e6), f(n / total / 1e6),
-                         f(up), f(eff), len(runs), f(med(x["load"] for x in runs), ".1f")])
+    for size, n, case, runs in _cases(results, sizes):
+        if not runs:
+            if case == "inproc":
+                need = n * (bytes_per_sample or 500)
+                bps = f(bytes_per_sample, ".0f")
+                rows.append([f"{size}^2", names[case], "–", "not run: the whole image "
+                             f"needs ~{need / 1e9:.0f} GB (measured {bps} B/sample)",
+                             "", "", "", "", "", "", "", ""])
+            elif size > BIG and case == "threads":
+                rows.append([f"{size}^2", names[case], "–", "not run (one run at this "
+                             "size)", "", "", "", "", "", "", "", ""])
+            continue
+        if case.startswith("inproc"):
+            bake = med(x["seconds"] for x in runs)
+            asm, total = None, bake
+        else:
+            bake = med(x["seconds"]["bake"] for x in runs)
+            asm = med(x["seconds"]["assemble"] for x in runs)
+            total = med(x["seconds"]["total"] for x in runs)
+        rate = n / bake
+        up = rate / peer if peer else None
+        eff = rate / one / cores if one else None
+        rows.append([f"{size}^2", names[case], workers_of[case], f(bake, ".1f"),
+                     f(asm, ".1f"), f(total, ".1f"), f(rate / 1e6), f(n / total / 1e6),
+                     f(up), f(eff), len(runs), f(med(x["load"] for x in runs), ".1f")])
     table(["size", "run", "workers", "bake s", "assemble s", "total s", "Msamples/s (bake)",
            "Msamples/s (total)", "speed-up vs in-process", "efficiency", "runs",
            "load avg"], rows)
@@ -550,39 +554,35 @@ def part12(sizes: list[int], tile: int, rounds: int, ctx: dict) -> None:
         "manifest):")
     say()
     rows = []
-    for size in sizes:
-        res = results[size]
-        n = size * size
-        for case in ("inproc", "inproc1", "processes", "threads"):
-            runs = res.get(case)
-            if not runs:
-                continue
-            cpus, walls = [], []
-            for x in runs:
-                if case.startswith("inproc"):
-                    c, w = x["cpu"], x["seconds"]
-                else:
-                    c = _sum([x.get("cpu_bake") or (0.0, 0.0, 0),
-                              x.get("cpu_workers") or (0.0, 0.0, 0)])
-                    w = x["seconds"]["bake"]
-                cpus.append(c)
-                walls.append(w)
-            tot = [u + k for u, k, _ in cpus]
-            ctx.setdefault("cpu", {})[(size, case)] = (
-                med(t / w for t, w in zip(tot, walls, strict=True)),
-                med(k / (u + k) for u, k, _ in cpus), med(t / n for t in tot))
-            row = [f"{size}^2", names[case], f(med(tot), ".1f"),
-                   f(med(t / w for t, w in zip(tot, walls, strict=True))),
-                   f(med(k / (u + k) * 100 for u, k, _ in cpus), ".0f"),
-                   f(med(t / n * 1e6 for t in tot), ".1f"),
-                   f(med(m / n for _, _, m in cpus), ".3f")]
+    for size, n, case, runs in _cases(results, sizes):
+        if not runs:
+            continue
+        cpus, walls = [], []
+        for x in runs:
             if case.startswith("inproc"):
-                row += ["–"] * 5
+                c, w = x["cpu"], x["seconds"]
             else:
-                st = {k: med(x["assembly"][k] for x in runs) for k in runs[0]["assembly"]}
-                asm = med(x["seconds"]["assemble"] for x in runs)
-                row += [f(st[k], ".1f") for k in st] + [f(asm - sum(st.values()), ".1f")]
-            rows.append(row)
+                c = _sum([x.get("cpu_bake") or (0.0, 0.0, 0),
+                          x.get("cpu_workers") or (0.0, 0.0, 0)])
+                w = x["seconds"]["bake"]
+            cpus.append(c)
+            walls.append(w)
+        tot = [u + k for u, k, _ in cpus]
+        ctx.setdefault("cpu", {})[(size, case)] = (
+            med(t / w for t, w in zip(tot, walls, strict=True)),
+            med(k / (u + k) for u, k, _ in cpus), med(t / n for t in tot))
+        row = [f"{size}^2", names[case], f(med(tot), ".1f"),
+               f(med(t / w for t, w in zip(tot, walls, strict=True))),
+               f(med(k / (u + k) * 100 for u, k, _ in cpus), ".0f"),
+               f(med(t / n * 1e6 for t in tot), ".1f"),
+               f(med(m / n for _, _, m in cpus), ".3f")]
+        if case.startswith("inproc"):
+            row += ["–"] * 5
+        else:
+            st = {k: med(x["assembly"][k] for x in runs) for k in runs[0]["assembly"]}
+            asm = med(x["seconds"]["assemble"] for x in runs)
+            row += [f(st[k], ".1f") for k in st] + [f(asm - sum(st.values()), ".1f")]
+        rows.append(row)
     stage_names = ["read Zarr bands", "encode_channel", "png_codes",
                    "PNG filter + zlib + write"]
     table(["size", "run", "CPU s (bake)", "cores busy", "sys %", "CPU us/sample",

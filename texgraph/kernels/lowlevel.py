@@ -4,8 +4,8 @@ lookups and packed-field decoding.
 Why: LLVM only vectorises a loop with table gathers when it can prove the stores do not
 alias the table; arrays on the kernel's own stack (``stack_array``) give it that proof.
 numba widens int32 arithmetic to int64, which halves the vector width of gathers and shifts;
-``lut`` and ``gfield`` keep them 32-bit. numba's on-disk cache does not notice edits to this
-file in kernels that use it: clear the ``__pycache__`` next to those kernels after a change.
+``lut`` and ``gfield`` keep them 32-bit. An edit here reaches the kernels that inline these
+helpers through the kernel cache's source digest (compile_cache), not numba's per-file key.
 """
 
 from __future__ import annotations

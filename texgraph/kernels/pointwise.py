@@ -17,6 +17,9 @@ import math
 import numpy as np
 from numba import njit
 
+from texgraph.kernels.pattern import _BIG as QLIM
+from texgraph.kernels.pattern import _c
+
 BIG = 1e30  # the nodes' float bound (texgraph.nodes.utility.BIG)
 MATH_CODES = ("add", "subtract", "multiply", "divide", "power", "minimum", "maximum", "abs",
               "negate", "sin", "cos", "floor", "fract", "modulo", "sqrt", "exp", "log", "step",
@@ -32,12 +35,6 @@ def _fin(r):
 
 
 @njit(forceinline=True, nogil=True)
-def _clip_nan0(v, lim):
-    v = v if v == v else 0.0
-    return min(max(v, -lim), lim)
-
-
-@njit(forceinline=True, nogil=True)
 def _nanmax(a, b):
     """np.maximum: NaN if either is NaN."""
     if a != a or b != b:
@@ -46,16 +43,14 @@ def _nanmax(a, b):
 
 
 @njit(cache=True, nogil=True)
-def pattern_points(lo, hi, p, xf, lim, out):
-    """out[j] = clip(M clip0(p[j]) + offset, +-lim), xf = [M | offset] (3, 4); clip0 maps NaN
-    to 0 and clamps to +-lim first (rows [lo, hi))."""
+def pattern_points(lo, hi, p, xf, out):
+    """out[j] = clip(M c(p[j]) + offset, +-QLIM), xf = [M | offset] (3, 4); c is the pattern
+    kernels' own clamp (kernels/pattern ``_c``: NaN -> 0, +-QLIM) (rows [lo, hi))."""
     for j in range(lo, hi):
-        x = _clip_nan0(p[j, 0], lim)
-        y = _clip_nan0(p[j, 1], lim)
-        z = _clip_nan0(p[j, 2], lim)
+        x, y, z = _c(p[j, 0]), _c(p[j, 1]), _c(p[j, 2])
         for a in range(3):
             v = xf[a, 0] * x + xf[a, 1] * y + xf[a, 2] * z + xf[a, 3]
-            out[j, a] = min(max(v, -lim), lim)
+            out[j, a] = min(max(v, -QLIM), QLIM)
 
 
 @njit(cache=True, nogil=True)

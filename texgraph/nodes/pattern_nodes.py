@@ -37,14 +37,12 @@ from texgraph.nodes.noise_nodes import (
 from texgraph.nodes.params import AA, GAIN, LACUNARITY, OCTAVES, SEED, SPEED, octave_cost
 from texgraph.nodes.transform import transform_matrix
 
-_QLIM = 1e15  # pattern-space clamp (the pattern kernels clamp there too); NaN reads as 0
-
 
 def _q(ctx, inputs, params) -> np.ndarray:
     """Pattern-space points (N, 3) float64, finite."""
     p = points(ctx, inputs)
     q = np.empty((p.shape[0], 3))
-    run(kpw.pattern_points, p.shape[0], ro(p), ro(affine(params)), _QLIM, q)
+    run(kpw.pattern_points, p.shape[0], ro(p), ro(affine(params)), q)
     return q
 
 

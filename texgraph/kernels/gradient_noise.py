@@ -3,22 +3,24 @@ fractal sums built on them (fBm, turbulence, ridged multifractal).
 
 Tables
 ------
-``tables(seed)`` -> (1536,) int32. [0, 512): the permutation p written twice (Perlin's
-``p[]``); [512, 1024): the gradient code of ``p[i] & 15``; [1024, 1280): the 4-D gradient
-code of ``q[k]`` (q = the inverse permutation); [1280, 1536): the 4-D slice keys
-``T[W] = (p[W] - p[0]) & 255``. Seed 0 is Ken Perlin's reference permutation (ImprovedNoise,
-2002); any other seed is numpy's ``Generator(PCG64(seed)).permutation(256)``.
+``tables(seed)`` -> (1024,) uint8, four 256-byte tables at T_PERM, T_CODE3, T_CODE4, T_SLICE:
+the permutation p (Perlin's ``p[]``; his doubled 512-entry array is p indexed mod 256); the
+gradient code of ``p[i] & 15``; the 4-D gradient code of ``q[i]`` (q = the inverse
+permutation); the 4-D slice keys ``T[W] = (p[W] - p[0]) & 255``. Seed 0 is Ken Perlin's
+reference permutation (ImprovedNoise, 2002); any other seed is numpy's
+``Generator(PCG64(seed)).permutation(256)``.
 
 Hashing and gradients
 ---------------------
-3-D: ``h = p[p[p[X] + Y] + Z]`` and Perlin's 12 edge gradients selected by ``h & 15``, exactly
-as the reference. The last lookup reads the gradient *code* of h instead of h: the gradient
-packed as three 2-bit two's-complement fields (gx, gy, gz in {-1, 0, 1}), so a corner is a dot
-product (shift, convert, multiply-add) instead of a chain of selects. 4-D: ``h4 = q[(p[h] +
-T[W]) & 255]``; the gradient is Perlin's ``h4 & 15`` in xyz plus +-1 in w (bit 4 of ``h4``):
-24 of the 32 edges of the 4-cube (those with a w part). Because ``T[0] = 0`` gives ``h4 = h``,
-the slice w = 0 of the 4-D noise *is* the 3-D noise, so an animation with speed 0 equals the
-static pattern and ramping the speed up is smooth.
+3-D: ``h = p[p[p[X] + Y] + Z]`` (sums mod 256) and Perlin's 12 edge gradients selected by
+``h & 15``, exactly as the reference. The last lookup reads the gradient *code* of h instead
+of h: the gradient packed as three 2-bit two's-complement fields (gx, gy, gz in {-1, 0, 1},
+bits 7-6, 5-4, 3-2), so a corner is a dot product (shift, convert, multiply-add) instead of a
+chain of selects. 4-D: ``h4 = q[(p[h] + T[W]) & 255]``; the gradient is Perlin's ``h4 & 15``
+in xyz plus +-1 in w (bit 4 of ``h4``; field bits 1-0): 24 of the 32 edges of the 4-cube
+(those with a w part). Because ``T[0] = 0`` gives ``h4 = h``, the slice w = 0 of the 4-D
+noise *is* the 3-D noise, so an animation with speed 0 equals the static pattern and ramping
+the speed up is smooth.
 
 Precision
 ---------
@@ -31,10 +33,14 @@ lattice indices beyond +-2**62 (where no fraction is left) are clamped, so outpu
 Layout
 ------
 Kernels work on blocks of ``BLOCK`` samples held in stack arrays (``stack_array``), one octave
-at a time over the whole block. Stack arrays cannot alias the table, so LLVM vectorises the
-inner loops with gathers; ``lut`` indexes with a 32-bit offset (dword gathers, no bounds or
-wrap-around checks -- every index is masked by construction). Helpers are ``forceinline``
-(LLVM-level inlining: cheap to compile). The intrinsics live in ``lowlevel``.
+at a time over the whole block: the lattice split per axis (float64, into byte cell indices
+and F fractions), then every hash lookup of the block as byte-table passes (``hash3``,
+``hash4``: ``lowlevel.blut``, 64 lookups per call, ``vpermi2b`` where the CPU has AVX-512
+VBMI), then the gradients, fades and lerps as one loop LLVM vectorises over the block. Why
+bytes: every value the hash handles is a byte, and a byte permute does 64 lookups in a few
+instructions where a dword gather does 16 one by one (the gathers were 2/3 of the kernel's
+time). Helpers are ``forceinline`` (LLVM-level inlining: cheap to compile); the intrinsics
+live in ``lowlevel``.
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ import math
 import numpy as np
 from numba import njit
 
-from texgraph.kernels.lowlevel import gfield, lut, stack_array
+from texgraph.kernels.lowlevel import LANES, blut, gfield8, stack_array
 from texgraph.kernels.octave_fade import _FM, fade_weights, prepare
 
 BLOCK = 256
@@ -80,8 +86,8 @@ OCTAVE_SHIFT = tuple(float(v) for v in _STEP)  # public: the documented per-octa
 
 
 def _pack(v: int, k: int) -> int:
-    """v in {-1, 0, 1} as the 2-bit two's-complement field k (bits 30 - 2k .. 31 - 2k)."""
-    return (int(v) & 3) << (30 - 2 * k)
+    """v in {-1, 0, 1} as the 2-bit two's-complement field k (bits 7 - 2k and 6 - 2k)."""
+    return (int(v) & 3) << (6 - 2 * k)
 
 
 def _gradient_codes() -> np.ndarray:
@@ -97,6 +103,7 @@ def _gradient_codes() -> np.ndarray:
 
 
 _CODES = _gradient_codes()
+T_PERM, T_CODE3, T_CODE4, T_SLICE = 0, 256, 512, 768  # byte offsets of the four tables
 
 
 @functools.lru_cache(maxsize=64)
@@ -107,18 +114,19 @@ def _tables(seed: int) -> np.ndarray:
         perm = np.random.Generator(np.random.PCG64(seed)).permutation(256)
     inv = np.empty(256, np.int64)
     inv[perm] = np.arange(256)
-    tab = np.empty(1536, np.int64)
-    tab[:512] = np.tile(perm, 2)
-    tab[512:1024] = _CODES[tab[:512] & 15]
-    tab[1024:1280] = _CODES[inv & 15] | np.where(inv & 16, _pack(-1, 3), _pack(1, 3))
-    tab[1280:] = (perm - perm[0]) & 255
-    tab = tab.astype(np.uint32).view(np.int32)
+    tab = np.empty(1024, np.int64)
+    tab[T_PERM:T_PERM + 256] = perm
+    tab[T_CODE3:T_CODE3 + 256] = _CODES[perm & 15]
+    tab[T_CODE4:T_CODE4 + 256] = _CODES[inv & 15] | np.where(inv & 16, _pack(-1, 3),
+                                                             _pack(1, 3))
+    tab[T_SLICE:T_SLICE + 256] = (perm - perm[0]) & 255
+    tab = tab.astype(np.uint8)
     tab.flags.writeable = False
     return tab
 
 
 def tables(seed: int) -> np.ndarray:
-    """The (1536,) int32 hash tables of ``seed`` (0 <= seed < 2**63), cached, read-only."""
+    """The (1024,) uint8 hash tables of ``seed`` (0 <= seed < 2**63), cached, read-only."""
     seed = int(seed)
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
@@ -177,25 +185,48 @@ def fade(t, F):
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
 def dot3(c, x, y, z, F):
-    return gfield(c, 0, F) * x + gfield(c, 1, F) * y + gfield(c, 2, F) * z
+    return gfield8(c, 0, F) * x + gfield8(c, 1, F) * y + gfield8(c, 2, F) * z
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
 def dot4(c, x, y, z, w, F):
-    return dot3(c, x, y, z, F) + gfield(c, 3, F) * w
+    return dot3(c, x, y, z, F) + gfield8(c, 3, F) * w
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
-def hash3(tab, x0, x1, y0, y1, z0, z1, last):
-    """The 8 corner lookups p[p[p[X] + Y] + Z] (last = 0) or their gradient codes (512)."""
-    a0 = lut(tab, x0)
-    a1 = lut(tab, x1)
-    b00 = lut(tab, a0 + y0) + last
-    b10 = lut(tab, a1 + y0) + last
-    b01 = lut(tab, a0 + y1) + last
-    b11 = lut(tab, a1 + y1) + last
-    return (lut(tab, b00 + z0), lut(tab, b10 + z0), lut(tab, b01 + z0), lut(tab, b11 + z0),
-            lut(tab, b00 + z1), lut(tab, b10 + z1), lut(tab, b01 + z1), lut(tab, b11 + z1))
+@njit(forceinline=True, nogil=True)
+def hash3(tab, m, x0, x1, y0, y1, z0, z1, last, s, h):
+    """The 8 corner lookups of a block, ``table[last][P[P[P[X] + Y] + Z]]`` (last = T_PERM:
+    the hash itself, T_CODE3: its gradient code) into the byte arrays h[0..7] (corner c at
+    x bit c & 1, y bit c & 2, z bit c & 4); s: six scratch byte arrays."""
+    a0, a1, b00, b10, b01, b11 = s
+    for k in range(0, m, LANES):
+        blut(tab, T_PERM, x0, 0, a0, k)
+        blut(tab, T_PERM, x1, 0, a1, k)
+        blut(tab, T_PERM, a0, y0, b00, k)
+        blut(tab, T_PERM, a1, y0, b10, k)
+        blut(tab, T_PERM, a0, y1, b01, k)
+        blut(tab, T_PERM, a1, y1, b11, k)
+        blut(tab, last, b00, z0, h[0], k)
+        blut(tab, last, b10, z0, h[1], k)
+        blut(tab, last, b01, z0, h[2], k)
+        blut(tab, last, b11, z0, h[3], k)
+        blut(tab, last, b00, z1, h[4], k)
+        blut(tab, last, b10, z1, h[5], k)
+        blut(tab, last, b01, z1, h[6], k)
+        blut(tab, last, b11, z1, h[7], k)
+
+
+@njit(forceinline=True, nogil=True)
+def hash4(tab, m, w0, w1, h, t0, t1, q0, q1):
+    """The 4-D gradient codes of a block from its 3-D hashes h (overwritten with p[h]):
+    q0[c] = q[(p[h_c] + T[W]) & 255] for the w-slice W = w0, q1[c] for w1."""
+    for k in range(0, m, LANES):
+        blut(tab, T_SLICE, w0, 0, t0, k)
+        blut(tab, T_SLICE, w1, 0, t1, k)
+        for c in range(8):
+            blut(tab, T_PERM, h[c], 0, h[c], k)
+            blut(tab, T_CODE4, h[c], t0, q0[c], k)
+            blut(tab, T_CODE4, h[c], t1, q1[c], k)
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
@@ -210,46 +241,33 @@ def lerp8(u, v, w, n0, n1, n2, n3, n4, n5, n6, n7):
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
-def noise3(tab, x0, x1, y0, y1, z0, z1, fx, fy, fz, F):
+def noise3(h, j, fx, fy, fz, F):
+    """Noise at sample j of a block from its corner codes h (``hash3`` with T_CODE3)."""
     gx, gy, gz = fx - F(1.0), fy - F(1.0), fz - F(1.0)
-    c0, c1, c2, c3, c4, c5, c6, c7 = hash3(tab, x0, x1, y0, y1, z0, z1, 512)
     return lerp8(fade(fx, F), fade(fy, F), fade(fz, F),
-                 dot3(c0, fx, fy, fz, F), dot3(c1, gx, fy, fz, F),
-                 dot3(c2, fx, gy, fz, F), dot3(c3, gx, gy, fz, F),
-                 dot3(c4, fx, fy, gz, F), dot3(c5, gx, fy, gz, F),
-                 dot3(c6, fx, gy, gz, F), dot3(c7, gx, gy, gz, F))
+                 dot3(h[0][j], fx, fy, fz, F), dot3(h[1][j], gx, fy, fz, F),
+                 dot3(h[2][j], fx, gy, fz, F), dot3(h[3][j], gx, gy, fz, F),
+                 dot3(h[4][j], fx, fy, gz, F), dot3(h[5][j], gx, fy, gz, F),
+                 dot3(h[6][j], fx, gy, gz, F), dot3(h[7][j], gx, gy, gz, F))
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
-def _slice4(tab, t, a0, a1, a2, a3, a4, a5, a6, a7, fx, fy, fz, gx, gy, gz, u, v, w, fq, F):
-    """The xyz cube of the w-slice with key t: gradient codes q[(p[h] + t) & 255]."""
+def _slice4(q, j, fx, fy, fz, gx, gy, gz, u, v, w, fq, F):
+    """The xyz cube of one w-slice from its corner codes q (``hash4``)."""
     return lerp8(u, v, w,
-                 dot4(lut(tab, 1024 + ((a0 + t) & 255)), fx, fy, fz, fq, F),
-                 dot4(lut(tab, 1024 + ((a1 + t) & 255)), gx, fy, fz, fq, F),
-                 dot4(lut(tab, 1024 + ((a2 + t) & 255)), fx, gy, fz, fq, F),
-                 dot4(lut(tab, 1024 + ((a3 + t) & 255)), gx, gy, fz, fq, F),
-                 dot4(lut(tab, 1024 + ((a4 + t) & 255)), fx, fy, gz, fq, F),
-                 dot4(lut(tab, 1024 + ((a5 + t) & 255)), gx, fy, gz, fq, F),
-                 dot4(lut(tab, 1024 + ((a6 + t) & 255)), fx, gy, gz, fq, F),
-                 dot4(lut(tab, 1024 + ((a7 + t) & 255)), gx, gy, gz, fq, F))
+                 dot4(q[0][j], fx, fy, fz, fq, F), dot4(q[1][j], gx, fy, fz, fq, F),
+                 dot4(q[2][j], fx, gy, fz, fq, F), dot4(q[3][j], gx, gy, fz, fq, F),
+                 dot4(q[4][j], fx, fy, gz, fq, F), dot4(q[5][j], gx, fy, gz, fq, F),
+                 dot4(q[6][j], fx, gy, gz, fq, F), dot4(q[7][j], gx, gy, gz, fq, F))
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
-def noise4(tab, x0, x1, y0, y1, z0, z1, w0, w1, fx, fy, fz, fq, F):
+def noise4(q0, q1, j, fx, fy, fz, fq, F):
     gx, gy, gz, gq = fx - F(1.0), fy - F(1.0), fz - F(1.0), fq - F(1.0)
-    h0, h1, h2, h3, h4, h5, h6, h7 = hash3(tab, x0, x1, y0, y1, z0, z1, 0)
-    a0, a1, a2, a3 = lut(tab, h0), lut(tab, h1), lut(tab, h2), lut(tab, h3)
-    a4, a5, a6, a7 = lut(tab, h4), lut(tab, h5), lut(tab, h6), lut(tab, h7)
     u, v, w = fade(fx, F), fade(fy, F), fade(fz, F)
-    s0 = _slice4(tab, lut(tab, 1280 + w0), a0, a1, a2, a3, a4, a5, a6, a7,
-                 fx, fy, fz, gx, gy, gz, u, v, w, fq, F)
-    s1 = _slice4(tab, lut(tab, 1280 + w1), a0, a1, a2, a3, a4, a5, a6, a7,
-                 fx, fy, fz, gx, gy, gz, u, v, w, gq, F)
+    s0 = _slice4(q0, j, fx, fy, fz, gx, gy, gz, u, v, w, fq, F)
+    s1 = _slice4(q1, j, fx, fy, fz, gx, gy, gz, u, v, w, gq, F)
     return s0 + fade(fq, F) * (s1 - s0)
-
-
-
-
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
@@ -294,10 +312,23 @@ def _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mo
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
     bw = stack_array(BLOCK, np.float64)
-    ix0, ix1 = stack_array(BLOCK, np.int32), stack_array(BLOCK, np.int32)
-    iy0, iy1 = stack_array(BLOCK, np.int32), stack_array(BLOCK, np.int32)
-    iz0, iz1 = stack_array(BLOCK, np.int32), stack_array(BLOCK, np.int32)
-    iw0, iw1 = stack_array(BLOCK, np.int32), stack_array(BLOCK, np.int32)
+    u8 = np.uint8
+    ix0, ix1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
+    iy0, iy1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
+    iz0, iz1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
+    iw0, iw1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
+    s = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+         stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8))
+    h = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+         stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+         stack_array(BLOCK, u8), stack_array(BLOCK, u8))
+    t0, t1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
+    q0 = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+          stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+          stack_array(BLOCK, u8), stack_array(BLOCK, u8))
+    q1 = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+          stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+          stack_array(BLOCK, u8), stack_array(BLOCK, u8))
     fx, fy, fz = stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F)
     fq = stack_array(BLOCK, F)
     na, aa, n = stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F)
@@ -331,13 +362,14 @@ def _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mo
                 split(bz, m, f, o * _STEP[2], per, iz0, iz1, fz, F)
                 if four:
                     split(bw, m, f, 0.0, per, iw0, iw1, fq, F)
+                    hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, T_PERM, s, h)
+                    hash4(tab, m, iw0, iw1, h, t0, t1, q0, q1)
                     for j in range(m):
-                        n[j] = noise4(tab, ix0[j], ix1[j], iy0[j], iy1[j], iz0[j], iz1[j],
-                                      iw0[j], iw1[j], fx[j], fy[j], fz[j], fq[j], F)
+                        n[j] = noise4(q0, q1, j, fx[j], fy[j], fz[j], fq[j], F)
                 else:
+                    hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, T_CODE3, s, h)
                     for j in range(m):
-                        n[j] = noise3(tab, ix0[j], ix1[j], iy0[j], iy1[j], iz0[j], iz1[j],
-                                      fx[j], fy[j], fz[j], F)
+                        n[j] = noise3(h, j, fx[j], fy[j], fz[j], F)
             combine(mode, m, o, ncomp, low, n, F(amp * min(1.0, octaves - o)), na, aa, acc,
                     prev, off, fb, mean_abs, mean_r, F)
             f *= lac

@@ -1,11 +1,13 @@
 """LLVM-level helpers for vectorisable numba kernels: stack arrays, unchecked 32-bit table
-lookups and packed-field decoding.
+lookups, 64-lane byte-table lookups and packed-field decoding.
 
 Why: LLVM only vectorises a loop with table gathers when it can prove the stores do not
 alias the table; arrays on the kernel's own stack (``stack_array``) give it that proof.
 numba widens int32 arithmetic to int64, which halves the vector width of gathers and shifts;
-``lut`` and ``gfield`` keep them 32-bit. An edit here reaches the kernels that inline these
-helpers through the kernel cache's source digest (compile_cache), not numba's per-file key.
+``lut`` and ``gfield8`` keep them 32-bit. ``blut`` emits x86 intrinsics only when
+numba's target has the feature (``_target_has``), so a kernel compiles on any CPU. An edit
+here reaches the kernels that inline these helpers through the kernel cache's source digest
+(compile_cache), not numba's per-file key.
 """
 
 from __future__ import annotations
@@ -45,26 +47,6 @@ def lut(typingctx, arr, idx):
     return arr.dtype(arr, idx), codegen
 
 
-@intrinsic
-def gfield(typingctx, code, k, dtype):
-    """Field ``k`` (a literal) of a packed gradient code as ``dtype``, in int32 arithmetic
-    (numba would widen the shifts to int64 and halve the vector width)."""
-    if not isinstance(code, types.Integer) or not isinstance(k, types.IntegerLiteral):
-        return None
-    ty = dtype.instance_type
-
-    def codegen(context, builder, signature, args):
-        i32 = ir.IntType(32)
-        v = args[0]
-        if signature.args[0].bitwidth != 32:
-            v = builder.trunc(v, i32)
-        if k.literal_value:
-            v = builder.shl(v, ir.Constant(i32, 2 * k.literal_value))
-        return builder.sitofp(builder.ashr(v, ir.Constant(i32, 30)), context.get_value_type(ty))
-
-    return ty(code, k, dtype), codegen
-
-
 @njit(inline="always")  # numba-level inlining: the alloca must live in the caller's frame
 def stack_array(n, dtype):
     """A C array of ``n`` (a literal int) ``dtype`` elements on the caller's stack."""
@@ -77,3 +59,101 @@ def readonly(a):
     v = a.view()
     v.flags.writeable = False
     return v
+
+
+def _target_has(feature: str) -> bool:
+    """Whether numba's compile target has the x86 ``feature``: its ``CPU_FEATURES`` when set
+    (``NUMBA_CPU_FEATURES`` or compile_cache.configure_vectors), else the host's."""
+    from numba.core import config
+
+    if config.CPU_FEATURES:
+        return f"+{feature}" in config.CPU_FEATURES.split(",")
+    if config.CPU_NAME and config.CPU_NAME != "host":
+        return False
+    import llvmlite.binding as ll
+
+    return bool(ll.get_host_cpu_features().get(feature))
+
+
+LANES = 64  # bytes per ``blut`` call: one 512-bit register
+
+
+@intrinsic
+def blut(typingctx, tab, t0, a, b, dst, k):
+    """``dst[k + i] = tab[t0 + ((a[k + i] + b[k + i]) & 255)]`` for i < LANES: 64 lookups in a
+    256-entry byte table at once. a, dst: uint8 arrays; b: a uint8 array or an integer (the
+    same for every lane); tab: uint8. The caller guarantees k + LANES <= len(a), len(b),
+    len(dst) and t0 + 256 <= len(tab).
+
+    With AVX-512 VBMI (``vpermi2b``) the table is four 64-byte registers and a lookup is two
+    permutes and a blend on the index's top bit: a byte gather at register speed, where
+    ``vpgatherdd`` fetches 16 dwords one by one. Elsewhere it is 64 plain byte loads (LLVM
+    vectorises what it can)."""
+    u8 = types.uint8
+    ok = (all(isinstance(x, types.Array) and x.dtype == u8 for x in (tab, a, dst))
+          and isinstance(t0, types.Integer) and isinstance(k, types.Integer)
+          and (isinstance(b, types.Integer) or (isinstance(b, types.Array) and b.dtype == u8)))
+    if not ok:
+        return None
+    vbmi = _target_has("avx512vbmi")
+
+    def codegen(context, builder, signature, args):
+        i8, i32 = ir.IntType(8), ir.IntType(32)
+        vec = ir.VectorType(i8, LANES)
+        vptr = vec.as_pointer()
+        tab_v, t0_v, a_v, b_v, dst_v, k_v = args
+        arr = lambda ty, v: context.make_array(ty)(context, builder, v).data  # noqa: E731
+        kk = builder.trunc(k_v, i32) if k.bitwidth > 32 else builder.zext(k_v, i32) \
+            if k.bitwidth < 32 else k_v
+        load = lambda p: builder.load(builder.bitcast(p, vptr), align=1)  # noqa: E731
+        va = load(builder.gep(arr(a, a_v), [kk], inbounds=True))
+        if isinstance(b, types.Array):
+            vb = load(builder.gep(arr(b, b_v), [kk], inbounds=True))
+        else:
+            s = builder.trunc(b_v, i8) if b.bitwidth > 8 else b_v
+            vb = builder.insert_element(ir.Constant(vec, None), s, ir.Constant(i32, 0))
+            vb = builder.shuffle_vector(vb, ir.Constant(vec, None),
+                                        ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
+        idx = builder.add(va, vb)
+        t0_32 = builder.trunc(t0_v, i32) if t0.bitwidth > 32 else t0_v
+        base = builder.gep(arr(tab, tab_v), [t0_32], inbounds=True)
+        out = builder.bitcast(builder.gep(arr(dst, dst_v), [kk], inbounds=True), vptr)
+        if vbmi:
+            fnty = ir.FunctionType(vec, [vec, vec, vec])
+            perm = cgutils.get_or_insert_function(builder.module, fnty,
+                                                  "llvm.x86.avx512.vpermi2var.qi.512")
+            t = [load(builder.gep(base, [ir.Constant(i32, 64 * q)], inbounds=True))
+                 for q in range(4)]
+            lo = builder.call(perm, [t[0], idx, t[1]])
+            hi = builder.call(perm, [t[2], idx, t[3]])
+            top = builder.icmp_signed("<", idx, ir.Constant(vec, [0] * LANES))
+            builder.store(builder.select(top, hi, lo), out, align=1)
+        else:
+            r = ir.Constant(vec, None)
+            for i in range(LANES):
+                j = builder.zext(builder.extract_element(idx, ir.Constant(i32, i)), i32)
+                r = builder.insert_element(
+                    r, builder.load(builder.gep(base, [j], inbounds=True)), ir.Constant(i32, i))
+            builder.store(r, out, align=1)
+        return context.get_dummy_value()
+
+    return types.void(tab, t0, a, b, dst, k), codegen
+
+
+@intrinsic
+def gfield8(typingctx, code, k, dtype):
+    """Field ``k`` (a literal, 0..3) of a byte gradient code as ``dtype``: bits 7-2k and
+    6-2k, a 2-bit two's-complement value in {-1, 0, 1}; int32 arithmetic."""
+    if not isinstance(code, types.Integer) or not isinstance(k, types.IntegerLiteral):
+        return None
+    ty = dtype.instance_type
+
+    def codegen(context, builder, signature, args):
+        i32 = ir.IntType(32)
+        v = args[0]
+        bw = signature.args[0].bitwidth
+        v = builder.trunc(v, i32) if bw > 32 else builder.zext(v, i32) if bw < 32 else v
+        v = builder.shl(v, ir.Constant(i32, 24 + 2 * k.literal_value))
+        return builder.sitofp(builder.ashr(v, ir.Constant(i32, 30)), context.get_value_type(ty))
+
+    return ty(code, k, dtype), codegen

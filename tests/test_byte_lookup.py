@@ -1,10 +1,10 @@
 """The 64-lane byte-table lookup (lowlevel.blut) and the noise kernels built on it, on both of
-its code paths: vpermi2b where numba's target has AVX-512 VBMI, plain byte loads elsewhere.
+its code paths: vpermi2b where numba's target has AVX-512 VBMI, dword gathers elsewhere.
 
-The in-process path is whatever this CPU has; the other path runs in a subprocess whose numba
-target drops (or, where the CPU lacks it, cannot add) the feature: ``NUMBA_CPU_FEATURES``
-with ``-avx512vbmi``. Both must equal NumPy's indexing, and the noise from both must be the
-same bits (the lookup is exact, and nothing else in the kernels depends on the feature).
+The in-process path is whatever this CPU has; the other paths run in subprocesses whose numba
+target drops features (``NUMBA_CPU_FEATURES``): ``-avx512vbmi`` (AVX-512F dword gathers) and
+every AVX-512 feature (AVX2 gathers). Every path must equal NumPy's indexing, and the noise
+must be the same bits on each (the lookup is exact; the float code does not change with it).
 """
 
 import json
@@ -48,7 +48,7 @@ def _fields(c):
 
 def _byte_cases():
     rng = np.random.default_rng(7)
-    tab = rng.integers(0, 256, 1024).astype(np.uint8)
+    tab = rng.integers(0, 256, 1024 + 3).astype(np.uint8)
     a = rng.integers(0, 256, 4 * LANES).astype(np.uint8)
     a[:4] = (0, 127, 128, 255)  # the index's top bit selects the upper half of the table
     b = rng.integers(0, 256, 4 * LANES).astype(np.uint8)
@@ -117,13 +117,26 @@ def _run(features: str | None, cache: str) -> dict:
     return json.loads(r.stdout)
 
 
-@pytest.mark.skipif(not HAS_VBMI, reason="this CPU has no AVX-512 VBMI: one code path only")
-def test_noise_is_the_same_bits_with_and_without_vbmi(tmp_path):
+def _features(drop) -> str:
     import llvmlite.binding as ll
 
-    host = ll.get_host_cpu_features().flatten()
-    plain = host.replace("+avx512vbmi", "-avx512vbmi")
-    fast, slow = _run(host, str(tmp_path / "a")), _run(plain, str(tmp_path / "b"))
+    flags = ll.get_host_cpu_features().flatten().split(",")
+    return ",".join("-" + f[1:] if drop(f[1:]) else f for f in flags)
+
+
+@pytest.fixture(scope="module")
+def host_bits(tmp_path_factory):
+    return _run(_features(lambda f: False), str(tmp_path_factory.mktemp("host")))
+
+
+# without VBMI: AVX-512F dword gathers; without any AVX-512: AVX2 gathers
+FALLBACKS = {"avx512f": lambda f: f == "avx512vbmi", "avx2": lambda f: f.startswith("avx512")}
+
+
+@pytest.mark.skipif(not HAS_VBMI, reason="this CPU has no AVX-512 VBMI: one code path only")
+@pytest.mark.parametrize("path", sorted(FALLBACKS))
+def test_noise_is_the_same_bits_on_every_lookup_path(path, host_bits, tmp_path):
+    fast, slow = dict(host_bits), _run(_features(FALLBACKS[path]), str(tmp_path))
     assert fast.pop("vbmi") is True and slow.pop("vbmi") is False
     assert fast.keys() == slow.keys() and len(fast) == 8
     for key in fast:

@@ -3,8 +3,9 @@ fractal sums built on them (fBm, turbulence, ridged multifractal).
 
 Tables
 ------
-``tables(seed)`` -> (1024,) uint8, four 256-byte tables at T_PERM, T_CODE3, T_CODE4, T_SLICE:
-the permutation p (Perlin's ``p[]``; his doubled 512-entry array is p indexed mod 256); the
+``tables(seed)`` -> (1028,) uint8: four 256-byte tables at T_PERM, T_CODE3, T_CODE4, T_SLICE
+and 4 bytes of padding (``lowlevel.blut``'s gathers read past an entry). The tables: the
+permutation p (Perlin's ``p[]``; his doubled 512-entry array is p indexed mod 256); the
 gradient code of ``p[i] & 15``; the 4-D gradient code of ``q[i]`` (q = the inverse
 permutation); the 4-D slice keys ``T[W] = (p[W] - p[0]) & 255``. Seed 0 is Ken Perlin's
 reference permutation (ImprovedNoise, 2002); any other seed is numpy's
@@ -114,7 +115,7 @@ def _tables(seed: int) -> np.ndarray:
         perm = np.random.Generator(np.random.PCG64(seed)).permutation(256)
     inv = np.empty(256, np.int64)
     inv[perm] = np.arange(256)
-    tab = np.empty(1024, np.int64)
+    tab = np.zeros(1024 + 4, np.int64)  # 4 bytes of padding: lowlevel.blut's gathers
     tab[T_PERM:T_PERM + 256] = perm
     tab[T_CODE3:T_CODE3 + 256] = _CODES[perm & 15]
     tab[T_CODE4:T_CODE4 + 256] = _CODES[inv & 15] | np.where(inv & 16, _pack(-1, 3),
@@ -126,7 +127,7 @@ def _tables(seed: int) -> np.ndarray:
 
 
 def tables(seed: int) -> np.ndarray:
-    """The (1024,) uint8 hash tables of ``seed`` (0 <= seed < 2**63), cached, read-only."""
+    """The (1028,) uint8 hash tables of ``seed`` (0 <= seed < 2**63), cached, read-only."""
     seed = int(seed)
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")

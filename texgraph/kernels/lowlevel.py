@@ -83,12 +83,14 @@ def blut(typingctx, tab, t0, a, b, dst, k):
     """``dst[k + i] = tab[t0 + ((a[k + i] + b[k + i]) & 255)]`` for i < LANES: 64 lookups in a
     256-entry byte table at once. a, dst: uint8 arrays; b: a uint8 array or an integer (the
     same for every lane); tab: uint8. The caller guarantees k + LANES <= len(a), len(b),
-    len(dst) and t0 + 256 <= len(tab).
+    len(dst) and t0 + 259 <= len(tab).
 
     With AVX-512 VBMI (``vpermi2b``) the table is four 64-byte registers and a lookup is two
     permutes and a blend on the index's top bit: a byte gather at register speed, where
-    ``vpgatherdd`` fetches 16 dwords one by one. Elsewhere it is 64 plain byte loads (LLVM
-    vectorises what it can)."""
+    ``vpgatherdd`` fetches 16 dwords one by one. Without VBMI, dword gathers (AVX-512F or
+    AVX2) at the bytes' addresses, each lane keeping its low byte: they read 3 bytes past an
+    entry, so the table needs 3 bytes after its last entry (t0 + 259 <= len(tab)). Without
+    either, 64 byte loads."""
     u8 = types.uint8
     ok = (all(isinstance(x, types.Array) and x.dtype == u8 for x in (tab, a, dst))
           and isinstance(t0, types.Integer) and isinstance(k, types.Integer)
@@ -96,6 +98,7 @@ def blut(typingctx, tab, t0, a, b, dst, k):
     if not ok:
         return None
     vbmi = _target_has("avx512vbmi")
+    gather = 16 if _target_has("avx512f") else 8 if _target_has("avx2") else 0
 
     def codegen(context, builder, signature, args):
         i8, i32 = ir.IntType(8), ir.IntType(32)
@@ -128,6 +131,8 @@ def blut(typingctx, tab, t0, a, b, dst, k):
             hi = builder.call(perm, [t[2], idx, t[3]])
             top = builder.icmp_signed("<", idx, ir.Constant(vec, [0] * LANES))
             builder.store(builder.select(top, hi, lo), out, align=1)
+        elif gather:
+            builder.store(_gathered(builder, base, idx, gather), out, align=1)
         else:
             r = ir.Constant(vec, None)
             for i in range(LANES):
@@ -138,6 +143,35 @@ def blut(typingctx, tab, t0, a, b, dst, k):
         return context.get_dummy_value()
 
     return types.void(tab, t0, a, b, dst, k), codegen
+
+
+def _gathered(builder, base, idx, width):
+    """``base[idx]`` for the 64 byte lanes of idx by dword gathers of ``width`` (16: AVX-512F,
+    8: AVX2) lanes, scale 1, every lane truncated to its low byte."""
+    i8, i32 = ir.IntType(8), ir.IntType(32)
+    v32, v8 = ir.VectorType(i32, width), ir.VectorType(i8, width)
+    if width == 16:
+        mask = ir.Constant(ir.VectorType(ir.IntType(1), width), [1] * width)
+        fnty = ir.FunctionType(v32, [v32, base.type, v32, mask.type, i32])
+        name, scale = "llvm.x86.avx512.mask.gather.dpi.512", ir.Constant(i32, 1)
+    else:
+        mask = ir.Constant(v32, [-1] * width)
+        fnty = ir.FunctionType(v32, [v32, base.type, v32, v32, i8])
+        name, scale = "llvm.x86.avx2.gather.d.d.256", ir.Constant(i8, 1)
+    fn = cgutils.get_or_insert_function(builder.module, fnty, name)
+    undef8 = ir.Constant(idx.type, None)
+    parts = []
+    for q in range(LANES // width):
+        sub = builder.shuffle_vector(idx, undef8, ir.Constant(
+            v32, [q * width + i for i in range(width)]))
+        got = builder.call(fn, [ir.Constant(v32, [0] * width), base, builder.zext(sub, v32),
+                                mask, scale])
+        parts.append(builder.trunc(got, v8))
+    while len(parts) > 1:  # concatenate pairwise back to 64 lanes
+        n = 2 * parts[0].type.count
+        parts = [builder.shuffle_vector(parts[i], parts[i + 1], ir.Constant(
+            ir.VectorType(i32, n), list(range(n)))) for i in range(0, len(parts), 2)]
+    return parts[0]
 
 
 @intrinsic

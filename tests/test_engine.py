@@ -364,7 +364,7 @@ def _mesh_like_context(n=3000, seed=0):
                           dpdv=np.tile([0, 3.0, 0], (n, 1)), key=f"pts{seed}")
 
 
-def test_differential_stack_reuses_the_head_and_equals_a_fresh_evaluation():
+def test_differential_stack_reuses_the_head_and_equals_a_fresh_evaluation(monkeypatch):
     """A bump render evaluates the base points first and the 3N stack after: nodes already
     known on the base points are evaluated on the 2N shifted samples only, and the stacked
     result is bit for bit what a fresh engine computes on all 3N."""
@@ -377,13 +377,27 @@ def test_differential_stack_reuses_the_head_and_equals_a_fresh_evaluation():
     assert stack.head is ctx and stack.tail.n == 2 * ctx.n
     eng = Engine()
     eng.evaluate(g, ctx, ["diffuse"])  # w is now known on the head, f and h are not
+    import texgraph.nodes.pattern_nodes as pn
+
+    ring_calls, run = [], pn.run
+
+    def counting_run(kernel, n, *args):
+        if kernel is pn.kpw.wood_rings:
+            ring_calls.append(n)
+        run(kernel, n, *args)
+
+    monkeypatch.setattr(pn, "run", counting_run)
     reused, st = eng.evaluate(g, stack, ["height"])
+    monkeypatch.setattr(pn, "run", run)
+    assert ring_calls == [2 * ctx.n]  # wood's rings ran on the tail only
     fresh, _ = Engine().evaluate(g, stack, ["height"])
     assert np.array_equal(reused["height"], fresh["height"])
     # w ran on the tail (2N), f and h on the whole stack (3N): one evaluation each
     assert sorted(st.evaluated) == ["f", "h", "w"]
     hashes = eng.node_hashes(g, cull(g, ["h", "c"]), 0.0)
-    assert eng.cache.get((hashes["w"], stack.tail.key)) is not None
+    assert eng.cache.get((hashes["w"], stack.key)) is not None
+    # the tail's rows are cached only as part of the whole stack
+    assert eng.cache.get((hashes["w"], stack.tail.key)) is None
     assert eng.cache.get((hashes["f"], stack.tail.key)) is None
     again, st = eng.evaluate(g, stack.with_time(0.0), ["height"])  # with_time keeps the parts
     assert st.nodes_evaluated == 0 and np.array_equal(again["height"], fresh["height"])
@@ -410,3 +424,38 @@ def test_a_ramp_edit_in_a_bumped_preview_re_runs_only_the_ramp():
     assert st.evaluated == ["c"] and "n" in st.cached
     fresh = texgraph.render(g(0.7), scene, 48, 48, engine=Engine())
     assert np.array_equal(edited, fresh) and not np.array_equal(edited, first)
+
+
+def test_a_lineage_keeps_its_last_versions_only():
+    from texgraph.core.cache import ResultCache
+
+    c = ResultCache(max_bytes=1 << 20, versions=2)
+    arr = lambda: {"v": np.zeros(100, np.float32)}  # noqa: E731
+    for k in ("a", "b", "c"):
+        c.put((k, "ctx"), arr(), ("g", "n", "fbm", "ctx"))
+    c.put(("x", "ctx"), arr(), ("g", "other", "fbm", "ctx"))
+    c.put(("y", "ctx"), arr())  # no lineage: only the byte bound applies
+    assert c.get(("a", "ctx")) is None
+    assert all(c.get((k, "ctx")) is not None for k in ("b", "c", "x", "y"))
+    assert len(c) == 4 and c.bytes == 4 * 400
+    c.put(("b", "ctx"), arr(), ("g", "n", "fbm", "ctx"))  # a re-put is the newest again
+    c.put(("d", "ctx"), arr(), ("g", "n", "fbm", "ctx"))
+    assert c.get(("c", "ctx")) is None and c.get(("b", "ctx")) is not None
+
+
+def test_a_slider_drag_keeps_a_few_versions_of_the_edited_nodes():
+    """Every step of a drag is a new version of the edited node and its downstream; the
+    cache frees superseded versions (Engine's default: 4 per node and context) instead of
+    filling its whole byte budget with them, and the last versions still hit."""
+    base = {"f": {"type": "fbm", "params": {"octaves": 3.0}},
+            "c": {"type": "color_ramp", "inputs": {"t": "f"}}}
+    ctx = grid_context(32, 32)
+    eng = Engine()
+    for k in range(10):
+        nodes = {**base, "f": {**base["f"], "params": {"octaves": 3.0, "gain": 0.4 + 0.01 * k}}}
+        eng.evaluate(graph(nodes, {"diffuse": "c.color"}), ctx, ["diffuse"])
+    # per step: f, c and the assembled channel; 4 versions of each are kept
+    assert len(eng.cache) == 3 * eng.cache.versions
+    nodes = {**base, "f": {**base["f"], "params": {"octaves": 3.0, "gain": 0.4 + 0.01 * 7}}}
+    _, st = eng.evaluate(graph(nodes, {"diffuse": "c.color"}), ctx, ["diffuse"])
+    assert st.nodes_evaluated == 0  # a recent version still hits

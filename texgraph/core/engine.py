@@ -201,7 +201,7 @@ class Engine:
             channels_out = {}
             for ch, ref in roots.items():
                 arr = self._channel(graph, ch, ref, results, ctx.n)
-                self.cache.put(keys[ch], {"channel": arr})
+                self.cache.put(keys[ch], {"channel": arr}, (graph.name, "channel", ch, ctx.key))
                 channels_out[ch] = arr
         stats.warnings = graph_warnings(graph, warnings)
         stats.seconds = _time.perf_counter() - t0
@@ -235,7 +235,10 @@ class Engine:
 
     def _run(self, graph: Graph, ctx: EvalContext, roots: list[str], stats: Stats,
              order: list[str] | None = None, hashes: dict[str, str] | None = None,
-             ) -> dict[str, dict[str, np.ndarray]]:
+             store: bool = True) -> dict[str, dict[str, np.ndarray]]:
+        """Evaluate ``roots`` and what they need on ``ctx``, through the cache; ``store``
+        False: what this call computes is not cached (a stack's tail, whose rows are only
+        ever read as part of the whole stack, which is cached)."""
         if order is None:
             order = cull(graph, roots)
         if hashes is None:
@@ -261,17 +264,21 @@ class Engine:
                 stats.nodes_cached += 1
                 stats.cached.append(nid)
             elif head is not None:  # known on the stack's head: evaluate the tail only
-                tail = self._run(graph, ctx.tail, [nid], stats, hashes=hashes)[nid]
-                results[nid] = {k: np.concatenate([head[k], tail[k]]) for k in head}
-                self.cache.put(key, results[nid])
+                tail = self._run(graph, ctx.tail, [nid], stats, hashes=hashes, store=False)
+                results[nid] = {k: np.concatenate([head[k], tail[nid][k]]) for k in head}
+                self._store(graph, nid, key, results[nid], store)
             else:
                 results[nid] = self._eval_node(graph, nid, ctx, results, stats, hashes)
-                self.cache.put(key, results[nid])
+                self._store(graph, nid, key, results[nid], store)
             for up in needed[nid]:
                 pending[up] -= 1
                 if pending[up] == 0 and up not in keep:
                     results.pop(up, None)
         return results
+
+    def _store(self, graph: Graph, nid: str, key: tuple, value: dict, store: bool) -> None:
+        if store:
+            self.cache.put(key, value, (graph.name, nid, graph.nodes[nid].type, key[1]))
 
     def _head_hit(self, graph: Graph, nid: str, ctx: EvalContext, hashes: dict[str, str]
                   ) -> dict[str, np.ndarray] | None:

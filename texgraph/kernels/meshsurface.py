@@ -36,7 +36,7 @@ def _gram_schmidt(tx, ty, tz, nx, ny, nz):
     return ux, uy, uz, m > 1e-6 * math.sqrt(tx * tx + ty * ty + tz * tz)
 
 
-@njit(inline="always", nogil=True)
+@njit(forceinline=True, nogil=True, error_model="numpy")
 def plane_step(px, py, pz, fx, fy, fz, ax, ay, az, bx, by, bz, max_dp):
     """dp of the neighbour ray (origin a, direction b) on the plane through p with normal f,
     |dp| clamped to max_dp; returns (dp, |dp|). On scalars only (shapesurface's module doc:

@@ -42,6 +42,10 @@ class EvalContext:
     time: float = 0.0
     grid: tuple[int, int] | None = None
     key: str = field(default="")
+    # The lineage of these samples for the caches' version bounds (texgraph.core.cache): the
+    # samples of one geometry and size under any camera share it, so an orbit's frames
+    # supersede each other; empty: the key. Part of no cache key.
+    family: str = field(default="", compare=False)
     # A differential stack knows its parts: rows [0, head.n) are ``head``, the rest ``tail``,
     # so the engine can reuse what it already has on the head and evaluate only the tail.
     head: EvalContext | None = field(default=None, repr=False)
@@ -84,7 +88,8 @@ class EvalContext:
     def with_time(self, time: float) -> EvalContext:
         parts = [c.with_time(time) if c is not None else None for c in (self.head, self.tail)]
         out = EvalContext(self.uv, self.p, self.duv_dx, self.duv_dy, self.dp_width,
-                          self.dpdu, self.dpdv, float(time), self.grid, self.key, *parts)
+                          self.dpdu, self.dpdv, float(time), self.grid, self.key, self.family,
+                          *parts)
         # same samples: share the built differential stacks (their time is fixed on use)
         out.__dict__["_stacks"] = self.__dict__.setdefault("_stacks", {})
         return out
@@ -98,7 +103,8 @@ class EvalContext:
         p = (self.p + self.dpdu.astype(np.float64) * du[:, None]
              + self.dpdv.astype(np.float64) * dv[:, None])
         return EvalContext(uv, p, self.duv_dx, self.duv_dy, self.dp_width, self.dpdu,
-                           self.dpdv, self.time, self.grid, f"{self.key}+{tag}")
+                           self.dpdv, self.time, self.grid, f"{self.key}+{tag}",
+                           self._derived(tag))
 
     def differential_step(self, step: float) -> np.ndarray:
         """Per-sample uv step (N,) float64 for finite differences: ``step`` when > 0, else
@@ -124,23 +130,45 @@ class EvalContext:
         return built if built.time == self.time else built.with_time(self.time)
 
     def _build_stack(self, step: float) -> EvalContext:
+        """One allocation per field for all 3N rows, the shifted rows computed in place as
+        ``shifted`` computes them (the same operations, so the same bits); the tail is a view
+        of rows [N, 3N). Why: a camera move builds a new stack every frame, and separate
+        tail and shifted copies were 2-3x the stack's fresh memory (page faults)."""
         s = self.differential_step(step)
         tag = f"d({step!r})"
-        tail = EvalContext.stack([self.shifted(s, 0.0, tag + "u"),
-                                  self.shifted(0.0, s, tag + "v")], key=f"{self.key}+{tag}tail")
-        full = EvalContext.stack([self, tail], key=f"{self.key}+{tag}stack")
-        object.__setattr__(full, "head", self)
-        object.__setattr__(full, "tail", tail)
-        return full
+        n = self.n
+        full = {}
+        for f in _FIELDS:
+            a = getattr(self, f)
+            out = full[f] = np.empty((3 * n,) + a.shape[1:], a.dtype)
+            out[:n] = a
+            if f not in ("uv", "p"):
+                out[n:2 * n] = a
+                out[2 * n:] = a
+        zero = np.zeros(n)
+        dpdu, dpdv = self.dpdu.astype(np.float64), self.dpdv.astype(np.float64)
+        for k, (du, dv) in ((1, (s, zero)), (2, (zero, s))):
+            rows = slice(k * n, (k + 1) * n)
+            np.add(self.uv, np.stack([du, dv], axis=1), out=full["uv"][rows])
+            full["p"][rows] = self.p + dpdu * du[:, None] + dpdv * dv[:, None]
+        tail = EvalContext(*(full[f][n:] for f in _FIELDS), time=self.time, grid=None,
+                           key=f"{self.key}+{tag}tail", family=self._derived(tag + "tail"))
+        stack = EvalContext(*(full[f] for f in _FIELDS), time=self.time, grid=None,
+                            key=f"{self.key}+{tag}stack", family=self._derived(tag + "stack"))
+        object.__setattr__(stack, "head", self)
+        object.__setattr__(stack, "tail", tail)
+        return stack
 
-    @staticmethod
-    def stack(parts: list[EvalContext], key: str | None = None) -> EvalContext:
-        """Concatenate contexts with equal time into one (grid dropped)."""
-        t = parts[0].time
-        cat = [np.concatenate([getattr(c, f) for c in parts]) for f in
-               ("uv", "p", "duv_dx", "duv_dy", "dp_width", "dpdu", "dpdv")]
-        k = key if key is not None else "stack(" + ",".join(c.key for c in parts) + ")"
-        return EvalContext(*cat, time=t, grid=None, key=k)
+    @property
+    def lineage(self) -> str:
+        """``family`` if set, else ``key``."""
+        return self.family or self.key
+
+    def _derived(self, tag: str) -> str:
+        return f"{self.family}+{tag}" if self.family else ""
+
+
+_FIELDS = ("uv", "p", "duv_dx", "duv_dy", "dp_width", "dpdu", "dpdv")
 
 
 def _hash_arrays(ctx: EvalContext) -> str:

@@ -201,7 +201,8 @@ class Engine:
             channels_out = {}
             for ch, ref in roots.items():
                 arr = self._channel(graph, ch, ref, results, ctx.n)
-                self.cache.put(keys[ch], {"channel": arr}, (graph.name, "channel", ch, ctx.key))
+                self.cache.put(keys[ch], {"channel": arr}, (graph.name, "channel", ch,
+                                                            ctx.lineage))
                 channels_out[ch] = arr
         stats.warnings = graph_warnings(graph, warnings)
         stats.seconds = _time.perf_counter() - t0
@@ -266,19 +267,20 @@ class Engine:
             elif head is not None:  # known on the stack's head: evaluate the tail only
                 tail = self._run(graph, ctx.tail, [nid], stats, hashes=hashes, store=False)
                 results[nid] = {k: np.concatenate([head[k], tail[nid][k]]) for k in head}
-                self._store(graph, nid, key, results[nid], store)
+                self._store(graph, nid, ctx, key, results[nid], store)
             else:
                 results[nid] = self._eval_node(graph, nid, ctx, results, stats, hashes)
-                self._store(graph, nid, key, results[nid], store)
+                self._store(graph, nid, ctx, key, results[nid], store)
             for up in needed[nid]:
                 pending[up] -= 1
                 if pending[up] == 0 and up not in keep:
                     results.pop(up, None)
         return results
 
-    def _store(self, graph: Graph, nid: str, key: tuple, value: dict, store: bool) -> None:
+    def _store(self, graph: Graph, nid: str, ctx: EvalContext, key: tuple, value: dict,
+               store: bool) -> None:
         if store:
-            self.cache.put(key, value, (graph.name, nid, graph.nodes[nid].type, key[1]))
+            self.cache.put(key, value, (graph.name, nid, graph.nodes[nid].type, ctx.lineage))
 
     def _head_hit(self, graph: Graph, nid: str, ctx: EvalContext, hashes: dict[str, str]
                   ) -> dict[str, np.ndarray] | None:

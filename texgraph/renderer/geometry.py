@@ -25,6 +25,7 @@ re-renders without geometry work, and its context ``key`` is derived from that d
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import threading
@@ -112,26 +113,50 @@ class GeometryPass:
 
     @property
     def nbytes(self) -> int:
-        arrays = [getattr(self.ctx, f) for f in ("uv", "p", "duv_dx", "duv_dy", "dp_width",
-                                                  "dpdu", "dpdv")]
-        arrays += [self.pix2pt, self.normal, self.side, self.tangent, self.bitangent,
-                   self.view, self.position, self.len_u, self.len_v, self.prim]
-        return int(sum(a.nbytes for a in arrays)) * 2  # room for stacks / ray directions
+        """Bytes held: the samples, the per-point arrays and what ``memo`` built (the
+        differential stacks: 3N rows and their 2N tail, ray directions)."""
+        arrays = [self.pix2pt, self.normal, self.side, self.tangent, self.bitangent,
+                  self.view, self.position, self.len_u, self.len_v, self.prim]
+        total = _ctx_bytes(self.ctx) + sum(a.nbytes for a in arrays)
+        with self._lock:
+            built = [v for _, v in self._extra.values()]
+        for v in built:
+            if isinstance(v, EvalContext):
+                total += _ctx_bytes(v) + (_ctx_bytes(v.tail) if v.tail is not None else 0)
+            elif isinstance(v, np.ndarray) and v.base is None:
+                total += v.nbytes
+        return int(total)
+
+
+def _ctx_bytes(ctx: EvalContext) -> int:
+    return sum(getattr(ctx, f).nbytes for f in ("uv", "p", "duv_dx", "duv_dy", "dp_width",
+                                                 "dpdu", "dpdv") if getattr(ctx, f).base is None)
 
 
 def geometry_key(geometry, camera, width: int, height: int, supersample: int = 1) -> str:
     """Deterministic name of a geometry pass (sphere_grid overrides do not change it; a mesh
     is named by its content digest and load options, not by its source text)."""
+    return _key(geometry, camera, width, height, supersample)
+
+
+def geometry_family(geometry, width: int, height: int, supersample: int = 1) -> str:
+    """The name shared by the passes of one geometry and size under any camera: the lineage
+    whose last few versions the caches keep (an orbit makes a new pass every frame)."""
+    return _key(geometry, None, width, height, supersample, "family:")
+
+
+def _key(geometry, camera, width, height, supersample, prefix="render:") -> str:
     if isinstance(geometry, Mesh):
         shape = meshpass.mesh_key(geometry)
     else:
         shape = geometry.model_dump(mode="json", exclude={"cells"})
-    desc = {"v": 1, "geometry": shape, "camera": camera.model_dump(mode="json"),
-            "size": [width, height]}
+    desc = {"v": 1, "geometry": shape, "size": [width, height]}
+    if camera is not None:
+        desc["camera"] = camera.model_dump(mode="json")
     if supersample != 1:
         desc["supersample"] = [int(supersample), 0]  # (n, jitter seed)
     text = json.dumps(desc, sort_keys=True)
-    return "render:" + hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
+    return prefix + hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
 
 
 @contextmanager
@@ -228,8 +253,12 @@ def build_pass(geometry, camera, width: int, height: int, supersample: int = 1,
     diffs = np.ascontiguousarray([rt @ v for v in cs.differentials(width, height, ss)])
     if isinstance(geometry, Mesh):
         ro, rd = _object_rays(cs, rt, width, height, ss)
-        return _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key)
-    return _shape_pass(geometry, cs, np.ascontiguousarray(rot), diffs, width, height, ss, key)
+        gp = _mesh_pass(geometry, cs, rot, ro, rd, m, diffs, width, height, ss, key)
+    else:
+        gp = _shape_pass(geometry, cs, np.ascontiguousarray(rot), diffs, width, height, ss,
+                         key)
+    gp.ctx = dataclasses.replace(gp.ctx, family=geometry_family(geometry, width, height, ss))
+    return gp
 
 
 def _shape_pass(geometry, cs, rot, diffs, width, height, ss, key) -> GeometryPass:
@@ -313,11 +342,15 @@ def _finish(key, width, height, cs, ss, m, pix2pt, prim, q, uv, duv_dx, duv_dy, 
 
 
 class _LRU:
-    """Geometry passes by key, bounded by total bytes (always keeps the newest)."""
+    """Geometry passes by key, bounded by total bytes (always keeps the newest) and to the
+    last ``versions`` cameras of each geometry and size (``geometry_family``): an orbit's
+    frames free the passes they supersede instead of filling the budget with them."""
 
-    def __init__(self, max_bytes: int = 512 << 20):
+    def __init__(self, max_bytes: int = 512 << 20, versions: int = 4):
         self.max_bytes = max_bytes
+        self.versions = versions
         self._items: OrderedDict[str, GeometryPass] = OrderedDict()
+        self._families: dict[str, OrderedDict[str, None]] = {}
         self._lock = threading.Lock()
 
     def get(self, geometry, camera, width: int, height: int, supersample: int = 1
@@ -328,17 +361,27 @@ class _LRU:
                 self._items.move_to_end(key)
                 return self._items[key], True
         gp = build_pass(geometry, camera, width, height, supersample, key)
+        family = gp.ctx.family
         with self._lock:
             self._items[key] = gp
             self._items.move_to_end(key)
+            line = self._families.setdefault(family, OrderedDict())
+            line[key] = None
+            line.move_to_end(key)
+            while len(line) > self.versions:
+                self._items.pop(line.popitem(last=False)[0], None)
             while len(self._items) > 1 and sum(
                     g.nbytes for g in self._items.values()) > self.max_bytes:
                 self._items.popitem(last=False)
+            for f in [f for f, ln in self._families.items()
+                      if not any(k in self._items for k in ln)]:
+                del self._families[f]
         return gp, False
 
     def clear(self) -> None:
         with self._lock:
             self._items.clear()
+            self._families.clear()
 
 
 CACHE = _LRU()

@@ -1,0 +1,47 @@
+"""The geometry pass cache (texgraph.renderer.geometry.CACHE's class): byte-bounded, and a
+camera orbit keeps only the last few cameras of one geometry and size."""
+
+import numpy as np
+
+from texgraph.renderer import load_scene
+from texgraph.renderer.geometry import _LRU, geometry_family, geometry_key
+
+
+def _orbit_cameras(scene, k):
+    out = []
+    for i in range(k):
+        a = 0.05 * (i + 1)
+        x, y, z = scene.camera.position if scene.camera.position else (0.0, 0.0, 3.0)
+        pos = (np.cos(a) * x + np.sin(a) * z, y, -np.sin(a) * x + np.cos(a) * z)
+        out.append(scene.camera.model_copy(update={"position": tuple(float(v) for v in pos)}))
+    return out
+
+
+def test_an_orbit_keeps_the_last_versions_of_one_geometry():
+    scene = load_scene(None)
+    lru = _LRU(versions=3)
+    cams = _orbit_cameras(scene, 6)
+    passes = [lru.get(scene.geometry, c, 48, 32)[0] for c in cams]
+    keys = [geometry_key(scene.geometry, c, 48, 32) for c in cams]
+    assert len({p.ctx.family for p in passes}) == 1
+    assert passes[0].ctx.family == geometry_family(scene.geometry, 48, 32)
+    assert list(lru._items) == keys[-3:]  # the three newest cameras
+    assert lru.get(scene.geometry, cams[-1], 48, 32)[1] is True  # a hit
+    assert lru.get(scene.geometry, cams[0], 48, 32)[1] is False  # rebuilt
+    # another size is another family: the orbit above does not evict it
+    other, _ = lru.get(scene.geometry, cams[0], 24, 16)
+    for c in cams[1:4]:
+        lru.get(scene.geometry, c, 48, 32)
+    assert lru.get(scene.geometry, cams[0], 24, 16) == (other, True)
+
+
+def test_pass_bytes_count_the_built_differential_stacks():
+    scene = load_scene(None)
+    gp = _LRU().get(scene.geometry, scene.camera, 40, 40)[0]
+    before = gp.nbytes
+    stack = gp.stack(0.0)
+    fields = ("uv", "p", "duv_dx", "duv_dy", "dp_width", "dpdu", "dpdv")
+    stack_bytes = sum(getattr(stack, f).nbytes for f in fields)
+    assert gp.nbytes == before + stack_bytes  # the tail is a view of the stack: counted once
+    assert all(np.shares_memory(getattr(stack.tail, f), getattr(stack, f)) for f in fields)
+    assert stack.tail.family == stack.head.family + "+d(0.0)tail"

@@ -1,7 +1,11 @@
 """The coarse pass of a progressive preview (POST /api/render with ``"coarse": f``, f > 1).
 
-A coarse pass renders the requested W x H view with one point per f x f block of pixels and
-answers a W x H image, so a page can swap it in place of the full one while a drag is held.
+A coarse pass renders the requested W x H view with one point per f x f block of pixels. It
+answers either a W x H image (``"upsample": true``, the default: upsampled here, so a page
+can swap it in place of the full one while a drag is held) or the cw x ch coarse grid itself
+(``"upsample": false``), which a client scales up by f on its own (``placement`` gives the
+stats that place it): encoding the W x H image costs as much as the full pass's encoding,
+the grid's PNG f^2 times less.
 
 Framing. Coarse pixels are exactly f x f full pixels (square, like the full ones). The coarse
 grid is cw x ch = ceil(W / f) x ceil(H / f); when f does not divide W (or H) that grid covers
@@ -35,6 +39,17 @@ import numpy as np
 def coarse_size(width: int, height: int, factor: int) -> tuple[int, int]:
     """(ceil(W / f), ceil(H / f)): the coarse grid's pixels."""
     return -(-width // factor), -(-height // factor)
+
+
+def placement(width: int, height: int, factor: int) -> dict[str, list]:
+    """The stats that place a cw x ch coarse image on the W x H view (module doc's framing):
+    ``coarse_grid`` [cw, ch] (pixels) and ``coarse_offset`` [ox, oy] = ((cw f - W) / 2,
+    (ch f - H) / 2), in full pixels, a multiple of 0.5: scaled by f, the image covers the
+    view from (-ox, -oy) to (W + ox, H + oy). Both offsets are 0 when f divides W and H; the
+    image then scales to the view exactly as a W x H image does (same aspect ratio)."""
+    cw, ch = coarse_size(width, height, factor)
+    return {"coarse_grid": [cw, ch],
+            "coarse_offset": [(cw * factor - width) / 2.0, (ch * factor - height) / 2.0]}
 
 
 def coarse_scene(scene, width: int, height: int, factor: int):

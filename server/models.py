@@ -64,8 +64,13 @@ class RenderRequest(_Request):
     coarse: Annotated[int, Field(ge=1, le=8)] = Field(
         1, description="progressive preview: 1 = the full pass (an ordinary render); f = "
                        "2..8 = a coarse pass, ceil(width / f) x ceil(height / f) points with "
-                       "the same framing and coarse-pixel footprints, answered upsampled "
-                       "(bilinear) as a width x height image; stats.pass says which")
+                       "the same framing and coarse-pixel footprints; stats.pass says which")
+    upsample: bool = Field(
+        True, description="coarse passes: true = answered upsampled (bilinear) as a width x "
+                          "height image; false = answered as the coarse grid itself, "
+                          "ceil(width / f) x ceil(height / f) pixels, for the client to scale "
+                          "up by f (stats.coarse_grid, stats.coarse_offset place it; much "
+                          "cheaper to encode). No effect on the full pass")
 
 
 class ExportRequest(_Request):

@@ -4,7 +4,9 @@ Checked against references that do not use the code under test: the full pass ag
 plain request's bytes; the coarse image against the full image box-downsampled by f and
 upsampled again with Pillow (``reduce`` and ``BILINEAR`` on premultiplied ``RGBa``); the
 framing against the full render itself (silhouette area and centre, and an exact crop);
-points against the full render's count over f^2.
+points against the full render's count over f^2; the grid answer (``"upsample": false``)
+against the upsampled one through bilinear upsampling written out here, and its placement
+stats against sizes worked by hand and the full render's silhouette.
 """
 
 from __future__ import annotations
@@ -234,3 +236,58 @@ def test_coarse_pass_on_a_bundled_mesh(client):
     assert img.shape == full.shape and stats["pass"] == "coarse"
     (a0, x0, y0), (a1, x1, y1) = silhouette(full), silhouette(img)
     assert abs(x1 - x0) < 0.5 and abs(y1 - y0) < 0.5 and abs(a1 - a0) / a0 < 0.03
+
+
+@pytest.mark.parametrize("w,h,f,grid,offset", [
+    (192, 192, 4, [48, 48], [0.0, 0.0]), (250, 170, 3, [84, 57], [1.0, 0.5]),
+    (101, 333, 7, [15, 48], [2.0, 1.5]), (64, 48, 8, [8, 6], [0.0, 0.0])])
+def test_grid_answer_is_the_coarse_grid_with_its_placement(client, w, h, f, grid, offset):
+    """"upsample": false answers the cw x ch grid (sizes and offsets worked by hand: cw =
+    ceil(W / f), ox = (cw f - W) / 2); upsampled by the convention written out here it is
+    the upsampled answer, within its 8-bit rounding (test_upsample_is_premultiplied_bilinear)."""
+    r = post(client, graph=MARBLE, width=w, height=h, coarse=f, upsample=False)
+    small = decode(r.content)
+    assert small.shape == (grid[1], grid[0], 4)
+    assert r.headers["x-texgraph-pass"] == "coarse"
+    assert r.headers["x-texgraph-coarse-grid"] == f"{grid[0]},{grid[1]}"
+    assert r.headers["x-texgraph-coarse-offset"] == f"{offset[0]:g},{offset[1]:g}"
+    img, stats, _ = as_json(client, graph=MARBLE, width=w, height=h, coarse=f, upsample=False)
+    assert np.array_equal(img, small)
+    assert stats["coarse_grid"] == grid and stats["coarse_offset"] == offset
+    assert stats["upsampled"] is False and stats["pixels"] == grid[0] * grid[1]
+    up, up_stats, _ = as_json(client, graph=MARBLE, width=w, height=h, coarse=f)
+    assert up_stats["upsampled"] is True and up_stats["coarse_grid"] == grid
+    assert up_stats["coarse_offset"] == offset
+    assert up_stats["points_shaded"] == stats["points_shaded"]
+    assert np.abs(premultiplied(up) - bilinear_reference(small, w, h, f)).max() <= 2.0
+
+
+@pytest.mark.parametrize("w,h,f", [(250, 170, 3), (101, 333, 7)])
+def test_grid_placed_by_its_offset_frames_the_full_view(client, w, h, f):
+    """Scaled by f and shifted by -coarse_offset, the grid's silhouette centre is the full
+    render's: coarse pixel centre i sits at full coordinate (i + 0.5) f - ox - 0.5."""
+    full = decode(post(client, graph=MARBLE, width=w, height=h).content)
+    small, stats, _ = as_json(client, graph=MARBLE, width=w, height=h, coarse=f,
+                              upsample=False)
+    (_, x0, y0), (_, xs, ys) = silhouette(full), silhouette(small)
+    ox, oy = stats["coarse_offset"]
+    assert abs((xs + 0.5) * f - ox - 0.5 - x0) < 0.1 and abs((ys + 0.5) * f - oy - 0.5 - y0) < 0.1
+
+
+def test_upsample_false_leaves_the_full_pass_as_it_is(client):
+    plain = post(client, graph=STONE, width=200, height=136)
+    full = post(client, graph=STONE, width=200, height=136, upsample=False)
+    assert full.content == plain.content and full.headers["x-texgraph-pass"] == "full"
+    assert "x-texgraph-coarse-grid" not in full.headers
+    _, stats, _ = as_json(client, graph=STONE, width=200, height=136, coarse=1,
+                          upsample=False)
+    assert "coarse_grid" not in stats and "upsampled" not in stats
+
+
+@pytest.mark.parametrize("value", [0, 1, "false", None, [False]])
+def test_bad_upsample_values_are_422_naming_upsample(client, value):
+    r = client.post("/api/render", json={"graph": MARBLE, "width": 64, "height": 64,
+                                         "coarse": 2, "upsample": value})
+    assert r.status_code == 422, r.text
+    fields = [p["field"] for p in r.json()["problems"]]
+    assert fields and all(f == "upsample" for f in fields), fields

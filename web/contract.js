@@ -26,7 +26,8 @@ export function contract({ editor, preview, graph, previewed, previews, passes, 
     thumbnails: () => (ed ? ed.thumbnailsShown() : []),
     previews,
     /** {pass: "coarse" | "full", factor, ms (server render time)} of the preview image shown
-     * now (null: none yet). */
+     * now (null: none yet). A coarse image's pixels are usually its coarse grid, W / factor x
+     * H / factor (the <img> scales it to the frame: preview.js coarseBody). */
     pass: () => (passes.shown ? { ...passes.shown } : null),
     /** Every preview pass received, oldest first (the last 500). */
     passes: () => passes.list.map((p) => ({ ...p })),

@@ -3,7 +3,8 @@
 // preview updates as fast as the service renders, and after the drag at most one stale
 // render arrives before the final one. While a drag is held a run is progressive
 // (`progressive`): a coarse pass first (POST /api/render "coarse": f, docs/service.md), then
-// the full image unless a newer edit is already waiting.
+// the full image unless a newer edit is already waiting. A coarse pass is answered at its
+// coarse size when it can be (`coarseBody`) and the browser scales it up.
 
 import { ApiError, postJSON } from "./api.js";
 
@@ -55,6 +56,32 @@ export function coarseFactor(fullMs, targetMs = COARSE_TARGET_MS) {
   return Math.min(MAX_COARSE, Math.max(1, Math.ceil(Math.sqrt(fullMs / targetMs))));
 }
 
+/** The factor of a coarse pass the page can show at its coarse size: the smallest d in
+ * f..8 that divides both `width` and `height` (the coarse grid W / d x H / d then has the
+ * view's aspect ratio and no framing offset, so the browser's own image scaling puts it
+ * exactly on the view), or null when there is none (e.g. 22 x 22 with f = 3). */
+export function gridFactor(f, width, height) {
+  for (let d = Math.max(2, f); d <= MAX_COARSE; d++) {
+    if (width % d === 0 && height % d === 0) return d;
+  }
+  return null;
+}
+
+/**
+ * The request of the coarse pass of factor `f` (> 1) for the full request `body`. When a
+ * `gridFactor` d exists the pass is asked at factor d with "upsample": false: the service
+ * answers the W / d x H / d grid itself (its PNG costs ~d² less to encode than a W x H one),
+ * and the preview's <img>, sized by CSS to the frame like the full image (object-fit:
+ * contain), scales it up with the browser's smoothing (in Chromium within 0.8-2.9 codes RMSE
+ * on screen of the service's bilinear upsampling: tests/test_web_progressive_browser.py).
+ * Else the pass keeps factor f and the service upsamples it to W x H (its framing offset
+ * would need a crop the <img> cannot make).
+ */
+export function coarseBody(body, f) {
+  const d = gridFactor(f, body.width, body.height);
+  return d ? { ...body, coarse: d, upsample: false } : { ...body, coarse: f };
+}
+
 /**
  * One progressive preview of one edit: `send(factor)` for the coarse pass (factor > 1),
  * then `send(1)`, the full pass, unless the coarse one failed (`send` resolves false) or
@@ -73,7 +100,7 @@ export async function progressive(factor, send, waiting) {
 }
 
 /** The server render time of an answer in ms (stats.render_seconds: the part a coarse pass
- * shrinks; the PNG encoding of the W x H answer is the same for every pass), or null. */
+ * shrinks, the one the factor rule scales), or null. */
 export function serverMs(st) {
   return st && st.render_seconds != null ? st.render_seconds * 1000 : null;
 }
@@ -124,12 +151,14 @@ export class PassLog {
 /**
  * The preview's Pump. Each run renders `current()` (a POST /api/render body, format json)
  * with `post(body)`: while `dragging()` holds, progressively (a coarse pass of the factor the
- * PassLog picks, then the full pass unless a newer edit waits), else the full pass only.
- * `show(value, ms, pass)` puts an answer on the page, `fail(err)` a refusal, `busy(on)` marks
- * a pass in flight. `settle()` (a drag ended) asks for the full image of the current request
- * unless it is the last full image shown. `previewed` is the engine text of the graph the
- * last answer was for ("coarse:" + text after a coarse image, so that the page contract's
- * ready() waits for the full one); `answers` counts every answer (coarse ones included).
+ * PassLog picks, asked as `coarseBody` does, then the full pass unless a newer edit waits),
+ * else the full pass only. `show(value, ms, pass)` puts an answer on the page (a coarse
+ * answer's image may be its coarse grid, value.stats.coarse_grid pixels, to be shown scaled
+ * to the view's size), `fail(err)` a refusal, `busy(on)` marks a pass in flight. `settle()`
+ * (a drag ended) asks for the full image of the current request unless it is the last full
+ * image shown. `previewed` is the engine text of the graph the last answer was for
+ * ("coarse:" + text after a coarse image, so that the page contract's ready() waits for the
+ * full one); `answers` counts every answer (coarse ones included).
  */
 export class PreviewPump extends Pump {
   constructor({ current, post, dragging, show, fail, busy = () => {} }) {
@@ -155,8 +184,9 @@ export class PreviewPump extends Pump {
     this.settling = false;
     if (settling && this.passes.showsFull(key)) return;
     const factor = this.io.dragging() ? this.passes.factor(body.width * body.height) : 1;
-    const send = (f) => this.pass(f > 1 ? { ...body, coarse: f } : body, text, key);
-    await progressive(factor, send, () => this.waiting);
+    const coarse = factor > 1 ? coarseBody(body, factor) : null;
+    const send = (f) => this.pass(f > 1 ? coarse : body, text, key);
+    await progressive(coarse ? coarse.coarse : 1, send, () => this.waiting);
   }
 
   /** One pass; resolves whether its image was shown (false: refused or failed). */

@@ -9,7 +9,7 @@ from fastapi.responses import Response
 
 from texgraph import api
 
-from ..coarse import coarse_scene, coarse_size, upsample
+from ..coarse import coarse_scene, coarse_size, placement, upsample
 from ..encode import rgba8_png
 from ..errors import ApiError, scene_problems
 from ..images import check_source, scene_sources
@@ -42,7 +42,9 @@ def render(request: Request, body: bytes = Depends(read_body)) -> Response:
     """Only the visible surface points are evaluated, and only the channels the shading
     uses; stats report points_shaded, nodes_evaluated / nodes_cached and per-stage times.
     ``coarse`` f > 1: a coarse pass (server/coarse.py), ceil(W / f) x ceil(H / f) points
-    answered as a W x H image; stats ``pass`` ("coarse" / "full") and ``coarse`` (f)."""
+    answered as a W x H image, or (``upsample`` false) as that coarse grid; stats ``pass``
+    ("coarse" / "full") and ``coarse`` (f); a coarse pass's also ``upsampled``,
+    ``coarse_grid`` and ``coarse_offset`` (coarse.placement)."""
     svc = service(request)
     req = parse_body(body, RenderRequest)
     graph = prepare_graph(svc, req.graph, req.width, req.height)
@@ -64,14 +66,20 @@ def render(request: Request, body: bytes = Depends(read_body)) -> Response:
         image, stats = api.render(graph, coarse_scene(meshed, req.width, req.height, f), cw,
                                   ch, req.time, output="srgb8", engine=svc.engine,
                                   return_stats=True)
-        return upsample(image, req.width, req.height, f), stats
+        return (upsample(image, req.width, req.height, f) if req.upsample else image), stats
 
     png, info = run_job(svc, compute, rgba8_png, "render_seconds", work)
     info.update({"pass": "full" if f == 1 else "coarse", "coarse": f})
+    if f > 1:
+        info.update(upsampled=req.upsample, **placement(req.width, req.height, f))
     if repairs:  # the mesh loader's repairs, told on every render as the renderer does
         info["warnings"] = list(dict.fromkeys([*repairs, *(info.get("warnings") or [])]))
     headers = stats_headers(info)
     headers.update({"X-Texgraph-Pass": info["pass"], "X-Texgraph-Coarse": str(f)})
+    if f > 1:  # e.g. "171,171" and "0.5,0.5": what a PNG answer's client needs to place it
+        headers.update({"X-Texgraph-Coarse-Grid": ",".join(map(str, info["coarse_grid"])),
+                        "X-Texgraph-Coarse-Offset": ",".join(
+                            f"{v:g}" for v in info["coarse_offset"])})
     if req.format == "png":
         return Response(png, media_type="image/png", headers=headers)
     return json_answer(req, "image", base64.b64encode(png).decode("ascii"), info, headers,

@@ -1,11 +1,14 @@
-// web/preview.js: the progressive preview's factor choice and pass order (coarse while a drag
-// is held, then full unless a newer edit waits), driven with a fake service whose answers the
-// test releases one at a time.
+// web/preview.js: the progressive preview's factor choice, its coarse requests (the coarse
+// grid itself when the factor divides the size) and pass order (coarse while a drag is held,
+// then full unless a newer edit waits), driven with a fake service whose answers the test
+// releases one at a time.
 
 import assert from "node:assert/strict";
 import { describe, test } from "node:test";
 
-import { PassLog, PreviewPump, coarseFactor, passLabel, progressive } from "../../web/preview.js";
+import {
+  PassLog, PreviewPump, coarseBody, coarseFactor, gridFactor, passLabel, progressive,
+} from "../../web/preview.js";
 
 describe("coarseFactor", () => {
   test("clamp(ceil(sqrt(t / 40 ms)), 1, 8), worked by hand", () => {
@@ -17,6 +20,23 @@ describe("coarseFactor", () => {
     for (const ms of [null, undefined, NaN, -5, Infinity]) assert.equal(coarseFactor(ms), 1);
   });
   test("another target", () => assert.equal(coarseFactor(100, 25), 2));
+});
+
+describe("gridFactor and coarseBody", () => {
+  test("the smallest factor of f..8 dividing both sides, worked by hand", () => {
+    const cases = [[2, 512, 512, 2], [3, 512, 512, 4], [5, 512, 512, 8], [8, 512, 512, 8],
+                   [3, 384, 384, 3], [5, 384, 384, 6], [7, 384, 384, 8], [5, 256, 256, 8],
+                   [3, 250, 170, 5], [2, 250, 170, 2], [3, 22, 22, null], [6, 250, 170, null],
+                   [2, 7, 7, 7], [2, 101, 333, null]];
+    for (const [f, w, h, d] of cases) assert.equal(gridFactor(f, w, h), d, `${f} ${w}x${h}`);
+  });
+  test("a grid factor: the grid itself (upsample false); none: factor f, upsampled", () => {
+    const body = { graph: {}, scene: null, width: 512, height: 512, time: 0, format: "json" };
+    assert.deepEqual(coarseBody(body, 3), { ...body, coarse: 4, upsample: false });
+    assert.deepEqual(coarseBody({ ...body, width: 22, height: 22 }, 3),
+                     { ...body, width: 22, height: 22, coarse: 3 });
+    assert.equal(body.coarse, undefined, "the full request is left as it is");
+  });
 });
 
 describe("progressive", () => {
@@ -84,10 +104,10 @@ function fakeService(fullSeconds) {
 
 const tick = () => new Promise((r) => setTimeout(r, 0));
 
-function pumpOn(service, state) {
+function pumpOn(service, state, size = 64) {
   const shown = [];
   const pump = new PreviewPump({
-    current: () => ({ graph: { v: state.v }, scene: null, width: 64, height: 64, time: 0,
+    current: () => ({ graph: { v: state.v }, scene: null, width: size, height: size, time: 0,
                       format: "json" }),
     post: service.post, dragging: () => state.dragging,
     show: (value, ms, pass) => shown.push(`${pass}:${value.stats.coarse}`), fail: () => {} });
@@ -98,7 +118,8 @@ async function answerNext(service, expect) {
   for (let i = 0; i < 50 && service.calls.length === 0; i++) await tick();
   const call = service.calls.shift();
   assert.ok(call, `a request was expected (${expect})`);
-  const got = call.body.coarse ? `coarse${call.body.coarse}:v${call.body.graph.v}`
+  const grid = call.body.upsample === false ? "/grid" : "";
+  const got = call.body.coarse ? `coarse${call.body.coarse}${grid}:v${call.body.graph.v}`
     : `full:v${call.body.graph.v}`;
   assert.equal(got, expect);
   call.answer();
@@ -119,8 +140,8 @@ describe("PreviewPump", () => {
     await tick();
     state.v = 2; // a newer edit while the coarse pass of v1 is in flight
     pump.request();
-    await answerNext(svc, "coarse4:v1");
-    await answerNext(svc, "coarse4:v2"); // v1's full pass was skipped
+    await answerNext(svc, "coarse4/grid:v1");
+    await answerNext(svc, "coarse4/grid:v2"); // v1's full pass was skipped
     assert.equal(pump.previewed, 'coarse:{"v":2}');
     await answerNext(svc, "full:v2"); // nothing newer: the full image follows
     assert.equal(pump.previewed, '{"v":2}');
@@ -134,9 +155,9 @@ describe("PreviewPump", () => {
   });
 
   test("a release while a coarse pass is in flight renders the full image", async () => {
-    const svc = fakeService(0.2); // 200 ms: factor 3
+    const svc = fakeService(0.2); // 200 ms: factor 3, which divides 48
     const state = { v: 0, dragging: false };
-    const { pump, shown } = pumpOn(svc, state);
+    const { pump, shown } = pumpOn(svc, state, 48);
     pump.request();
     await answerNext(svc, "full:v0");
     state.dragging = true;
@@ -145,11 +166,29 @@ describe("PreviewPump", () => {
     await tick();
     state.dragging = false;
     pump.settle();
-    await answerNext(svc, "coarse3:v5");
+    await answerNext(svc, "coarse3/grid:v5");
     await answerNext(svc, "full:v5");
     await pump.settled();
     assert.equal(svc.calls.length, 0);
     assert.deepEqual(shown, ["full:1", "coarse:3", "full:1"]);
+  });
+
+  test("factor 3 at 64 px: the grid factor 4; at 22 px: factor 3, upsampled", async () => {
+    for (const [size, expect, label] of [[64, "coarse4/grid:v1", "coarse:4"],
+                                         [22, "coarse3:v1", "coarse:3"]]) {
+      const svc = fakeService(0.2); // 200 ms: factor 3
+      const state = { v: 0, dragging: false };
+      const { pump, shown } = pumpOn(svc, state, size);
+      pump.request();
+      await answerNext(svc, "full:v0");
+      state.dragging = true;
+      state.v = 1;
+      pump.request();
+      await answerNext(svc, expect);
+      await answerNext(svc, "full:v1");
+      await pump.settled();
+      assert.deepEqual(shown, ["full:1", label, "full:1"]);
+    }
   });
 
   test("a fast graph never gets a coarse pass", async () => {

@@ -396,7 +396,7 @@ def test_differential_stack_reuses_the_head_and_equals_a_fresh_evaluation(monkey
     assert sorted(st.evaluated) == ["f", "h", "w"]
     hashes = eng.node_hashes(g, cull(g, ["h", "c"]), 0.0)
     assert eng.cache.get((hashes["w"], stack.key)) is not None
-    # the tail's rows are cached only as part of the whole stack
+    # the tail's rows of a head-hit node are cached only as part of the whole stack
     assert eng.cache.get((hashes["w"], stack.tail.key)) is None
     assert eng.cache.get((hashes["f"], stack.tail.key)) is None
     again, st = eng.evaluate(g, stack.with_time(0.0), ["height"])  # with_time keeps the parts
@@ -459,3 +459,29 @@ def test_a_slider_drag_keeps_a_few_versions_of_the_edited_nodes():
     nodes = {**base, "f": {**base["f"], "params": {"octaves": 3.0, "gain": 0.4 + 0.01 * 7}}}
     _, st = eng.evaluate(graph(nodes, {"diffuse": "c.color"}), ctx, ["diffuse"])
     assert st.nodes_evaluated == 0  # a recent version still hits
+
+
+def test_unchanged_upstream_nodes_are_not_re_run_on_a_stack_tail(monkeypatch):
+    """A bumped render after an edit: the edited node's downstream is known on the head, so
+    only the tail runs; an unchanged node it reads there (wood below) comes from the cache,
+    from its tail rows or from its rows of the whole stack, never evaluated again."""
+    def g(gain):
+        return graph({"w": {"type": "wood"},
+                      "f": {"type": "fbm", "params": {"octaves": 3.0, "gain": gain}},
+                      "h": {"type": "math", "params": {"op": "multiply"},
+                            "inputs": {"a": "w", "b": "f"}}}, {"height": "h"})
+    ctx = _mesh_like_context()
+    stack = ctx.differential_stack(0.0)
+    eng = Engine()
+    for k, gain in enumerate((0.5, 0.45, 0.4)):
+        eng.evaluate(g(gain), ctx, ["height"])  # h known on the head
+        _, st = eng.evaluate(g(gain), stack, ["height"])
+        assert sorted(st.evaluated) == (["f", "h", "w"] if k == 0 else ["f", "h"])
+    # the whole stack's rows serve a tail too: w on the stack is cached, its tail rows not
+    eng2 = Engine()
+    eng2.evaluate(g(0.5), stack, ["height"])  # w, f, h on the whole stack, nothing on a tail
+    hashes = eng2.node_hashes(g(0.5), cull(g(0.5), ["h"]), 0.0)
+    assert eng2.cache.get((hashes["w"], stack.tail.key)) is None
+    eng2.evaluate(g(0.45), ctx, ["height"])
+    _, st = eng2.evaluate(g(0.45), stack, ["height"])
+    assert "w" not in st.evaluated and "w" in st.cached

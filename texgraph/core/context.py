@@ -50,6 +50,8 @@ class EvalContext:
     # so the engine can reuse what it already has on the head and evaluate only the tail.
     head: EvalContext | None = field(default=None, repr=False)
     tail: EvalContext | None = field(default=None, repr=False)
+    # A stack's tail knows its stack: its rows are rows [head.n, n) of it.
+    parent: EvalContext | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = self.uv.shape[0]
@@ -92,6 +94,8 @@ class EvalContext:
                           *parts)
         # same samples: share the built differential stacks (their time is fixed on use)
         out.__dict__["_stacks"] = self.__dict__.setdefault("_stacks", {})
+        if out.tail is not None:
+            object.__setattr__(out.tail, "parent", out)
         return out
 
     def shifted(self, du, dv, tag: str) -> EvalContext:
@@ -157,6 +161,7 @@ class EvalContext:
                             key=f"{self.key}+{tag}stack", family=self._derived(tag + "stack"))
         object.__setattr__(stack, "head", self)
         object.__setattr__(stack, "tail", tail)
+        object.__setattr__(tail, "parent", stack)
         return stack
 
     @property

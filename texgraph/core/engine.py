@@ -236,10 +236,10 @@ class Engine:
 
     def _run(self, graph: Graph, ctx: EvalContext, roots: list[str], stats: Stats,
              order: list[str] | None = None, hashes: dict[str, str] | None = None,
-             store: bool = True) -> dict[str, dict[str, np.ndarray]]:
-        """Evaluate ``roots`` and what they need on ``ctx``, through the cache; ``store``
-        False: what this call computes is not cached (a stack's tail, whose rows are only
-        ever read as part of the whole stack, which is cached)."""
+             skip: str | None = None) -> dict[str, dict[str, np.ndarray]]:
+        """Evaluate ``roots`` and what they need on ``ctx``, through the cache; the node
+        ``skip`` is not cached (a stack's tail rows of a node the caller caches as part of
+        the whole stack)."""
         if order is None:
             order = cull(graph, roots)
         if hashes is None:
@@ -259,18 +259,20 @@ class Engine:
                 continue
             key = (hashes[nid], ctx.key)
             hit = self.cache.get(key)
+            if hit is None:
+                hit = self._stack_rows(graph, nid, ctx, hashes)
             head = self._head_hit(graph, nid, ctx, hashes) if hit is None else None
             if hit is not None:
                 results[nid] = hit
                 stats.nodes_cached += 1
                 stats.cached.append(nid)
             elif head is not None:  # known on the stack's head: evaluate the tail only
-                tail = self._run(graph, ctx.tail, [nid], stats, hashes=hashes, store=False)
+                tail = self._run(graph, ctx.tail, [nid], stats, hashes=hashes, skip=nid)
                 results[nid] = {k: np.concatenate([head[k], tail[nid][k]]) for k in head}
-                self._store(graph, nid, ctx, key, results[nid], store)
+                self._store(graph, nid, ctx, key, results[nid], nid != skip)
             else:
                 results[nid] = self._eval_node(graph, nid, ctx, results, stats, hashes)
-                self._store(graph, nid, ctx, key, results[nid], store)
+                self._store(graph, nid, ctx, key, results[nid], nid != skip)
             for up in needed[nid]:
                 pending[up] -= 1
                 if pending[up] == 0 and up not in keep:
@@ -281,6 +283,16 @@ class Engine:
                store: bool) -> None:
         if store:
             self.cache.put(key, value, (graph.name, nid, graph.nodes[nid].type, ctx.lineage))
+
+    def _stack_rows(self, graph: Graph, nid: str, ctx: EvalContext, hashes: dict[str, str]
+                    ) -> dict[str, np.ndarray] | None:
+        """On a stack's tail: the tail's rows (views) of the node's cached outputs on the
+        whole stack (the head-hit path caches a node's tail rows only that way)."""
+        up = ctx.parent
+        if up is None or graph.nodes[nid].spec.spatial == "global":
+            return None
+        whole = self.cache.get((hashes[nid], up.key))
+        return None if whole is None else {k: v[up.head.n:] for k, v in whole.items()}
 
     def _head_hit(self, graph: Graph, nid: str, ctx: EvalContext, hashes: dict[str, str]
                   ) -> dict[str, np.ndarray] | None:

@@ -397,10 +397,11 @@ class Engine:
             arr = literal_array(ref.value, spec.socket, n)
         else:
             arr = convert(results[ref.node][ref.output], graph.socket_of(ref), spec.socket)
-        arr = np.array(arr, np.float32)  # a private float32 copy (cached arrays stay intact)
-        if spec.lo is not None or spec.hi is not None:
-            np.clip(arr, spec.lo, spec.hi, out=arr)
-        return arr
+        if spec.lo is None and spec.hi is None:
+            return np.array(arr, np.float32)  # a private copy (cached arrays stay intact)
+        # one pass: clipping before or after the float32 rounding gives the same values
+        # (rounding is monotonic and the bounds are float32 numbers)
+        return np.clip(arr, spec.lo, spec.hi, out=np.empty(arr.shape, np.float32))
 
 
 _default: Engine | None = None

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels.gradient_noise import _FM, _ILIM, BLOCK, load_block
-from texgraph.kernels.lowlevel import stack_array
+from texgraph.kernels.lowlevel import cell_hash32, mix32_32, stack_array
 
 M32 = 0xFFFFFFFF
 
@@ -72,11 +72,11 @@ def cells3(lo, hi, p, xf, seed, jitter, period, F, f1, f2, cid):
     distances, F) and the nearest cell's id in [0, 1) into f1, f2, cid (N,) F."""
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
-    cx, cy, cz = stack_array(BLOCK, np.int64), stack_array(BLOCK, np.int64), \
-        stack_array(BLOCK, np.int64)
+    cx, cy, cz = stack_array(BLOCK, np.int32), stack_array(BLOCK, np.int32), \
+        stack_array(BLOCK, np.int32)  # the low 32 bits: all the hash reads
     fx, fy, fz = stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F)
     d1, d2 = stack_array(BLOCK, F), stack_array(BLOCK, F)
-    hid = stack_array(BLOCK, np.int64)
+    hid = stack_array(BLOCK, np.uint32)
     key = (seed * 0x9E3779B9) & M32
     jit = F(min(max(jitter, 0.0), 1.0))
     half, q, q0 = F(0.5), F(1.0 / 1024.0), F(0.5 / 1024.0)
@@ -95,8 +95,9 @@ def cells3(lo, hi, p, xf, seed, jitter, period, F, f1, f2, cid):
                 for dx in range(-1, 2):
                     ox, oy, oz = F(dx) + half, F(dy) + half, F(dz) + half
                     for j in range(m):
-                        h = cell_hash(_wrap(cx[j] + dx, period), _wrap(cy[j] + dy, period),
-                                      _wrap(cz[j] + dz, period), key)
+                        h = cell_hash32(_wrap(cx[j] + dx, period),
+                                        _wrap(cy[j] + dy, period), _wrap(cz[j] + dz, period),
+                                        key)
                         rx = F(h & 1023) * q + q0 - half
                         ry = F((h >> 10) & 1023) * q + q0 - half
                         rz = F((h >> 20) & 1023) * q + q0 - half
@@ -111,4 +112,4 @@ def cells3(lo, hi, p, xf, seed, jitter, period, F, f1, f2, cid):
         for j in range(m):
             f1[b0 + j] = np.sqrt(d1[j])
             f2[b0 + j] = np.sqrt(d2[j])
-            cid[b0 + j] = F(mix32(hid[j] ^ 0x5BD1E995) >> 8) * F(1.0 / 16777216.0)
+            cid[b0 + j] = F(mix32_32(hid[j] ^ 0x5BD1E995) >> 8) * F(1.0 / 16777216.0)

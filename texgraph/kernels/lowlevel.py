@@ -191,3 +191,53 @@ def gfield8(typingctx, code, k, dtype):
         return builder.sitofp(builder.ashr(v, ir.Constant(i32, 30)), context.get_value_type(ty))
 
     return ty(code, k, dtype), codegen
+
+
+_CELL_PRIMES = (0x8DA6B343, 0xD8163841, 0xCB1AB31F)
+_MIX = ((16, 0x7FEB352D), (15, 0x846CA68B), (16, None))  # lowbias32: shift, then multiply
+
+
+def _lowbias32(builder, h):
+    i32 = ir.IntType(32)
+    for shift, mul in _MIX:
+        h = builder.xor(h, builder.lshr(h, ir.Constant(i32, shift)))
+        if mul is not None:
+            h = builder.mul(h, ir.Constant(i32, mul))
+    return h
+
+
+@intrinsic
+def cell_hash32(typingctx, x, y, z, key):
+    """``cells.cell_hash`` in 32-bit arithmetic: mix32((x p0 + y p1 + z p2 + key) mod 2**32)
+    of the low 32 bits of the integers x, y, z, key; the same value (as int64, in
+    [0, 2**32)), but LLVM keeps 16 lanes per 512-bit register instead of 8 and avoids
+    64-bit vector multiplies (numba would do this hash in int64)."""
+    if not all(isinstance(a, types.Integer) for a in (x, y, z, key)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        i32, i64 = ir.IntType(32), ir.IntType(64)
+        v = [builder.trunc(a, i32) if t.bitwidth > 32 else builder.sext(a, i32)
+             if t.bitwidth < 32 else a for a, t in zip(args, signature.args, strict=True)]
+        h = v[3]
+        for c, p in zip(v[:3], _CELL_PRIMES, strict=True):
+            h = builder.add(h, builder.mul(c, ir.Constant(i32, p)))
+        return builder.zext(_lowbias32(builder, h), i64)
+
+    return types.int64(x, y, z, key), codegen
+
+
+@intrinsic
+def mix32_32(typingctx, h):
+    """``cells.mix32`` of the low 32 bits of the integer h, in 32-bit arithmetic (int64
+    result in [0, 2**32))."""
+    if not isinstance(h, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        i32 = ir.IntType(32)
+        v = args[0]
+        v = builder.trunc(v, i32) if signature.args[0].bitwidth > 32 else v
+        return builder.zext(_lowbias32(builder, v), ir.IntType(64))
+
+    return types.int64(h), codegen

@@ -45,7 +45,8 @@ signature it holds (numba will not show the assembly of cached code; same flags,
 target), and its x86 assembly counted over the whole function and over its loops (innermost
 loops: a span from a label to a later backward branch to it that holds no other such span;
 not the measured hottest loop): instructions per register
-width (zmm = 16 float32 lanes, ymm = 8, xmm = 4), gathers, packed (``ps``/``pd``) and
+width (zmm = 16 float32 lanes, ymm = 8, xmm = 4), gathers, byte permutes (``vpermi2b``:
+lowlevel.blut's 64-lane table lookups), packed (``ps``/``pd``) and
 scalar (``ss``/``sd``) float ops. Also the CPU numba targets and a probe of whether LLVM
 uses 512-bit vectors for a plain float32 loop, by default and with ``-prefer-256-bit``.
 
@@ -322,7 +323,7 @@ _PROBE = ("import numpy as np, numba\n"
 def asm_counts(lines: list[str]) -> dict:
     """Counts over instruction lines: per register width, gathers, packed / scalar float ops."""
     c = dict.fromkeys(("instr", "zmm", "ymm", "xmm", "gather", "gather_zmm", "gather_ymm",
-                       "gather_xmm", "fp_zmm", "fp_ymm", "fp_xmm", "fp_scalar"), 0)
+                       "gather_xmm", "bperm", "fp_zmm", "fp_ymm", "fp_xmm", "fp_scalar"), 0)
     for ln in lines:
         op, _, args = ln.strip().partition("\t")
         c["instr"] += 1
@@ -332,6 +333,8 @@ def asm_counts(lines: list[str]) -> dict:
         if op.startswith(("vgather", "vpgather")):
             c["gather"] += 1
             c[f"gather_{w or 'xmm'}"] += 1
+        if op.startswith(("vpermi2b", "vpermt2b", "vpermb")):  # lowlevel.blut's lookups
+            c["bperm"] += 1
         m = _FP.match(op)
         if m:
             c["fp_scalar" if m.group(3) in ("ss", "sd") else f"fp_{w or 'xmm'}"] += 1
@@ -452,16 +455,16 @@ def asm_numbers() -> None:
           "packed by width or scalar;\nIR: count of <16|8|4 x float|i32> vector types in the "
           "optimised LLVM IR.\n")
     print(f"| {'kernel':28s} | part  | instr |  zmm |  ymm |  xmm | gathers z/y/x | "
-          "fp zmm | fp ymm | fp xmm | fp scalar | IR <16>/<8>/<4>")
-    print(f"|{'-' * 30}|-------|-------|------|------|------|---------------|--------|--------|"
-          "--------|-----------|----------------")
+          "byte perms | fp zmm | fp ymm | fp xmm | fp scalar | IR <16>/<8>/<4>")
+    print(f"|{'-' * 30}|-------|-------|------|------|------|---------------|------------|"
+          "--------|--------|--------|-----------|----------------")
     for name, _, vec, whole, loop in rows:
         for part, c in (("whole", whole), ("inner", loop)):
             g = f"{c['gather_zmm']}/{c['gather_ymm']}/{c['gather_xmm']}"
             iv = f"{vec[16]}/{vec[8]}/{vec[4]}" if part == "whole" else ""
             print(f"| {name if part == 'whole' else '':28s} | {part} | {c['instr']:5d} | "
                   f"{c['zmm']:4d} | {c['ymm']:4d} | {c['xmm']:4d} | {g:>13s} | "
-                  f"{c['fp_zmm']:6d} | {c['fp_ymm']:6d} | {c['fp_xmm']:6d} | "
+                  f"{c['bperm']:10d} | {c['fp_zmm']:6d} | {c['fp_ymm']:6d} | {c['fp_xmm']:6d} | "
                   f"{c['fp_scalar']:9d} | {iv}")
     print("\nsignatures:")
     for name, sig, *_ in rows:

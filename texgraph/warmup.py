@@ -348,8 +348,10 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None,
 
 
 def default_jobs() -> int:
-    """Processes for ``texgraph warmup``: the cores, at most 2 (more only duplicates work:
-    most jobs share the noise kernels)."""
-    from texgraph.kernels.parallel import threads
-
-    return max(1, min(2, threads(), os.cpu_count() or 1))
+    """Processes for ``texgraph warmup``: 1. Measured (bench/compile.py, 2 cores, load 1.7,
+    medians of 2 cold runs): one process 38 s, two 49 s. The kernels inline dozens of
+    helpers compiled per process (LLVM-level inlining, which keeps each kernel's own compile
+    short), and nearly every job needs the noise and renderer kernels, so a second process
+    mostly compiles the same helpers again while both share the cores and memory bandwidth.
+    ``--jobs 2`` still splits the jobs."""
+    return 1

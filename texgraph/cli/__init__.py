@@ -312,7 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("warmup", parents=[common],
                        help="compile every kernel into the cache (set-up runs it)")
     w.add_argument("--jobs", type=int, default=0, metavar="N",
-                   help="processes (default: the cores, at most 2)")
+                   help="processes (default: 1, the fastest measured)")
     w.add_argument("--all", action="store_true",
                    help="also the lazy kernels (mesh renders), which otherwise compile on "
                         "first use")

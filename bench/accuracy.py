@@ -10,7 +10,7 @@ point-sampled truth. Background black. Errors are on linear RGB: RMSE, max |erro
 pixels (supersampling and resolution, where edges count). Times: median of ``--runs`` (>= 5)
 calls after a warm-up, each with a fresh Engine (nothing cached but the geometry pass), ms.
 
-Knobs: octave limiting (auto vs fixed octave counts, and the proposed later cut), the
+Knobs: octave limiting (auto vs fixed octave counts), the
 band-limiting proof per node, kernel precision, texture filter (bench/sampling.py's scene),
 bump differential step, supersample count, preview resolution; then the peers: examples/
 marble.json in pure NumPy vs the JIT, bench/noise.py and bench/sampling.py as they print, and
@@ -58,7 +58,6 @@ LIT = {"lights": [{"type": "ambient", "intensity": 0.05},
                   {"type": "directional", "direction": list(SUN)}], "background": 0.0}
 MARBLE = ROOT / "examples" / "marble.json"
 MARBLE_GRAPH = json.loads(MARBLE.read_text())
-PROPOSED_K = 0.25  # footprint x 0.25 == the octave cut two octaves later still (lacunarity 2)
 
 
 def unit(v):
@@ -321,8 +320,7 @@ def knob_octaves(a):
         ref = reference(scene, w, h, a.ref_ss, emission64("fbm", params))
         sc = dict(scene, **UNLIT)
         auto = node_graph("fbm", "auto", params)
-        cases = [("auto (10 octaves, band-limited) [default]", auto, None),
-                 ("auto, cut 2 octaves later still (proposed)", auto, PROPOSED_K)]
+        cases = [("auto (10 octaves, band-limited) [default]", auto, None)]
         cases += [(f"off, {o} octaves (point sampled)",
                    node_graph("fbm", "off", dict(params, octaves=float(o))), None)
                   for o in (10, 8, 6, 4, 3, 2)]
@@ -356,23 +354,18 @@ def knob_proof(a):
     tab = Table("proof", "Band-limited (auto) against point-sampled (off) evaluation, per node "
                 f"(interior pixels; plane {a.plane[0]}x{a.plane[1]}, sphere {a.far[0]}x"
                 f"{a.far[1]})", ("auto eval ms", "off eval ms", "auto RMSE", "off RMSE",
-                                 "auto/off", "proposed RMSE"),
-                ("{:.2f}", "{:.2f}", "{:.5f}", "{:.5f}", "{:.2f}", "{}"), "node, scene",
+                                 "auto/off"),
+                ("{:.2f}", "{:.2f}", "{:.5f}", "{:.5f}", "{:.2f}"), "node, scene",
                 bold="auto/off", plot=False)
     cases = (("plane", PLANE, a.plane), ("sphere", FAR, a.far))
     for t, params, name, scene, (w, h), res in auto_vs_off(cases, PROOF, max(a.runs, 9)):
         ref = reference(scene, w, h, a.ref_ss, emission64(t, params))
         e_auto, e_off = (errors(res[k][2], ref)[0] for k in ("auto", "off"))
-        prop = "—"
-        if t in ("fbm", "turbulence", "ridged"):
-            img = render(node_graph(t, "auto", params), dict(scene, **UNLIT), w, h,
-                         k=PROPOSED_K)
-            prop = f"{errors(img, ref)[0]:.5f}"
         tab.row(f"{t}, {name}", res["auto"][1], res["off"][1], e_auto, e_off,
-                e_auto / e_off, prop)
+                e_auto / e_off)
         print(f"  {t:10s} {name:6s} eval auto {res['auto'][1]:7.2f} ms off "
               f"{res['off'][1]:7.2f} ms  RMSE auto {e_auto:.5f} off {e_off:.5f} "
-              f"({e_auto / e_off:.2f}) proposed {prop}", flush=True)
+              f"({e_auto / e_off:.2f})", flush=True)
     return tab
 
 
@@ -654,31 +647,15 @@ def plot(tables, path):
     fig.savefig(path, dpi=110)
 
 
-def perlin_spectrum(n=1 << 16, lines=64, span=4096.0):
-    """Cycle frequencies (per lattice cell) below which 50 % and 90 % of Perlin noise's power
-    lies, from FFTs along random lines: where an octave's content really sits."""
-    rng = np.random.default_rng(9)
-    x = np.arange(n) * (span / n)
-    power = 0.0
-    for _ in range(lines):
-        d = unit(rng.normal(size=3))
-        p = rng.uniform(0, 256, 3) + x[:, None] * d
-        power = power + np.abs(np.fft.rfft(noise.perlin3(p, precision="double"))) ** 2
-    freq = np.fft.rfftfreq(n, span / n)
-    c = np.cumsum(power) / np.sum(power)
-    return float(freq[np.searchsorted(c, 0.5)]), float(freq[np.searchsorted(c, 0.9)])
-
-
 def _row(tab, part):
     return next(r for r in tab.rows if part in r[0])
 
 
 def write_doc(tables, extra, a, path, load, seconds):
     tab = {t.key: t for t in tables}
-    f50, f90 = perlin_spectrum()
     op, osph = tab["octaves_plane"], tab["octaves_sphere"]
-    ap, pp, op10 = (_row(op, k) for k in ("auto (10", "proposed", "off, 10"))
-    asp, psp, os10 = (_row(osph, k) for k in ("auto (10", "proposed", "off, 10"))
+    ap, op10 = (_row(op, k) for k in ("auto (10", "off, 10"))
+    asp, os10 = (_row(osph, k) for k in ("auto (10", "off, 10"))
     pr = tab["precision"]
     f32, f64 = _row(pr, "float32, p + 0"), _row(pr, "float64, p + 0")
     dev = max(float(r[5]) for r in pr.rows if r[0].startswith("float32"))
@@ -698,8 +675,10 @@ def write_doc(tables, extra, a, path, load, seconds):
     speed = tab["speed"].rows
     speed_wins = sum(r[3] < 1 for r in speed)
     wins_now = sum(r[5] < 1 for r in proof)
-    frac_prop = [r for r in proof if r[6] != "—"]
-    wins_prop = sum(float(r[6]) < r[4] for r in frac_prop)
+    fractal = [r for r in proof if r[0].split(",")[0] in ("fbm", "turbulence", "ridged",
+                                                           "marble")]
+    closer = min(1.0 / r[5] for r in fractal)
+    cost = [r[1] / r[2] for r in fractal]
     md = [
         "# Speed against error", "",
         "Generated by `python bench/accuracy.py` (part of `make bench`); do not edit by hand. "
@@ -719,11 +698,10 @@ def write_doc(tables, extra, a, path, load, seconds):
         "![speed against error, one panel per knob, Pareto front in red](accuracy.png)", "",
         "## Defaults and why", "",
         "| knob | default | recommendation |", "|---|---|---|",
-        f"| octave limiting | `antialias: auto`, octave weight = box RMS of the footprint, 0 at "
-        f"lattice frequency 4 / footprint | "
-        f"RMSE on the receding plane {ap[2]:.4f} (auto) / {op10[2]:.4f} (off) / "
-        f"{pp[2]:.4f} (two octaves later still), distant sphere {asp[2]:.4f} / "
-        f"{os10[2]:.4f} / {psp[2]:.4f} |",
+        f"| octave limiting | `antialias: auto`: footprint taps (the octaves above the pixel "
+        f"frequency spent on 2 or 4 taps of the ones near it) | "
+        f"RMSE on the receding plane {ap[2]:.4f} (auto) / {op10[2]:.4f} (off), distant "
+        f"sphere {asp[2]:.4f} / {os10[2]:.4f} |",
         f"| kernel precision | float32 (`single`) | keep: deviation from float64 <= {dev:.1e} "
         f"at every |p| tested, float64 costs {f64[1] / max(f32[1], 1e-9):.2f}x |",
         f"| texture filter | trilinear | keep: {bil[2] / tri[2]:.0f}x lower RMSE than "
@@ -737,33 +715,29 @@ def write_doc(tables, extra, a, path, load, seconds):
         f"| preview resolution | 512^2 | render {a.size}^2 while dragging ({upr[1]:.0f} ms vs "
         f"{nat[1]:.0f} ms, RMSE {upr[2]:.4f} vs {nat[2]:.4f} after upsampling), 512^2 on "
         "release |", "",
-        "**Octave limiting.** The fractal nodes weight octave i (lattice frequency f = "
-        "lacunarity^i, footprint d) by the RMS a box of side d leaves of a Perlin octave, "
-        "1 / sqrt(1 + (f d / 0.837)^2), measured by bench/filtering.py (which also scores "
-        "the alternatives: the old smoothstep from f d = 1 to 2, a wider smoothstep, the "
-        "regression curve), taken to 1 below f d = 1/8 and to 0 at f d = 4 "
-        "(texgraph/kernels/octave_fade.py, texgraph/noise.py). The earlier rules: pbrt's "
-        "cut (1/(4 footprint) to 1/(2 footprint)) and then a smoothstep from 1/footprint "
-        "to 2/footprint. Perlin noise of lattice frequency f keeps most of its power well "
-        f"below f (measured here, 50 % of it lies below {f50:.2f} f and 90 % below "
-        f"{f90:.2f} f, FFTs along random lines), so pbrt's cut removed octaves a pixel "
-        "still shows and "
-        "lost to point sampling against the box-filtered reference (an earlier run of this "
-        "report: 0.0232 vs 0.0073 on the receding plane). Moving the cut two octaves later "
-        f"still (emulated by footprint x 0.25) wins {wins_prop} of {len(frac_prop)} fractal "
-        f"cases against point sampling where the default wins "
-        f"{sum(r[5] < 1 for r in frac_prop)}; its RMSE and times are in the tables "
-        f"(evaluate time on the plane: auto {ap[1]:.2f} ms, later still {pp[1]:.2f} "
-        f"ms, off {op10[1]:.2f} ms; sphere {asp[1]:.2f} / {psp[1]:.2f} / {os10[1]:.2f} ms). "
-        "Fixed octave counts are no substitute: fewer octaves help the distant view and hurt "
-        "close-ups. Marble is the hard case: its turbulence sits inside a sine, so octaves "
-        "the footprint drops turn into phase spread, and the kept ones still bend the veins "
-        "across the pixel. Its filter (kernels/pattern.py `marble`) box-filters the sine "
-        "with the phase taken as linear across the pixel's two screen axes -- anisotropic, "
-        "so veins across a receding plane's long footprint axis stay sharp -- and adds a "
-        "Gaussian phase spread for the dropped octaves and the kept octaves' random slope; "
-        "its turbulence is cut one octave earlier than the fractal nodes' (MARBLE_CUT), "
-        "which measured closer and is cheaper. Checker, bricks and wood are box-filtered in "
+        "**Octave limiting.** With `antialias: auto` the fractal nodes (perlin, fbm, "
+        "turbulence, ridged, and marble's turbulence) take the pixel's two screen-axis steps "
+        "through the node's transform into noise space (L the longer, S the shorter) and, per "
+        "block of 256 samples, compute only the octaves some sample keeps (f |L| < 2^1.5 "
+        "lattice cells); the evaluations so saved, less one, go to 2 or 4 taps across the "
+        "pixel for the octaves near the pixel frequency, handed out greedily by a fitted "
+        "model of the squared error each buys, and each octave's taps' mean is weighted "
+        "towards the octave's mean by the regression of a box mean on its centre sample "
+        "(texgraph/kernels/fractal_taps.py, octave_fade.py; the constants are measured by "
+        "`python bench/filtering.py --taps`). The rule before it weighted each octave by "
+        "its box RMS over one isotropic width, which left the octaves near the pixel "
+        "frequency aliasing: 13-33 % closer than point sampling where this rule is "
+        "2.4-4x closer. Marble keeps its turbulence as 4 sums, one per cell of the "
+        "pixel's split, and box-filters its vein sine over each cell with the phase taken "
+        "as linear across it, plus a Gaussian phase spread for the share of the turbulence "
+        "the taps leave out. Wood and domain_warp keep the isotropic fade "
+        f"(texgraph.noise's `footprint`). The fractal nodes are {closer:.1f}x or more "
+        f"closer than point sampling in every case of the next table, at "
+        f"{min(cost):.2f}-{max(cost):.2f}x its evaluate time there (the per-block "
+        "footprint geometry, the weights and marble's 4 sines cost more than the "
+        "evaluations the rule saves). Fixed octave counts are no substitute: fewer octaves "
+        "help the distant view and hurt close-ups. Checker, bricks and wood are "
+        "box-filtered in "
         f"closed form; overall auto is closer in {wins_now} of {len(proof)} node/scene "
         f"cases. Speed: at these small previews the evaluate stage is dominated by fixed "
         f"costs; at preview size (next table) auto is faster in {speed_wins} of "

@@ -97,6 +97,39 @@ def measure_curve(n=3000, k=24, xs=None, seed=0):
     return xs, out
 
 
+def measure_taps(xs=None, **kw):
+    """The constants of the tap rule (kernels/octave_fade.py, section Taps), fit per mode to
+    ``measure_curve``'s square boxes of side s = 2**x lattice cells: W_C from the regression
+    beta(s) = H(s)**2 = (1 + W_C s**2)**-2 (H per axis; least squares on
+    beta**-0.5 - 1 = W_C s**2), and (p, s0, q) of E(s) = s**p / (1 + (s / s0)**(p + q)), the
+    squared error of the best-weighted centre tap in units of the octave's variance,
+    E = rms**2 - beta**2 (grid search minimising the mean squared log2 error over the points
+    with E > 1e-4). Returns {mode: (W_C, (p, s0, q), worst |log2 E_model / E| there)}."""
+    xs = np.arange(-4.0, 3.01, 0.25) if xs is None else xs
+    xs, curves = measure_curve(xs=xs, **kw)
+    s = 2.0 ** xs
+    out = {}
+    for m, c in curves.items():
+        beta, rms = c[:, 0], c[:, 1]
+        fit = (beta > 0.05) & (beta < 0.98)
+        y = np.clip(beta[fit], 1e-6, None) ** -0.5 - 1.0
+        wc = float(np.sum(s[fit] ** 2 * y) / np.sum(s[fit] ** 4))
+        err = rms ** 2 - beta ** 2
+        ok = err > 1e-4
+        best = (np.inf, None)
+        for pp in np.arange(1.0, 8.01, 0.05):
+            for s0 in 2.0 ** np.arange(-2.0, 2.01, 0.05):
+                for q in np.arange(0.0, 3.01, 0.1):
+                    mod = s[ok] ** pp / (1.0 + (s[ok] / s0) ** (pp + q))
+                    e = np.mean(np.log2(mod / err[ok]) ** 2)
+                    if e < best[0]:
+                        best = (e, (float(pp), float(s0), float(q)))
+        pp, s0, q = best[1]
+        worst = np.abs(np.log2(s[ok] ** pp / (1.0 + (s[ok] / s0) ** (pp + q)) / err[ok])).max()
+        out[m] = (wc, best[1], float(worst))
+    return out
+
+
 def emulate(t, q, d, params, rule, cut=1.0):
     """Node t's value at pattern points q (N, 3) with footprint d (N,) under ``rule``."""
     octaves, lac, gain = params["octaves"], 2.0, 0.5
@@ -172,8 +205,20 @@ def main():
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--no-box", action="store_true", help="skip the 8x box reference")
     ap.add_argument("--alternatives", action="store_true")
+    ap.add_argument("--taps", action="store_true",
+                    help="measure the tap rule's constants (W_C, E_MODEL) and exit")
     ap.add_argument("--nodes", default=",".join(NODES))
     a = ap.parse_args()
+    if a.taps:
+        shipped = dict(zip(("fbm", "turbulence", "ridged"), zip(of.W_C, of.E_MODEL, strict=True),
+                           strict=True))
+        print(f"{'mode':11s} {'W_C':>6s} {'shipped':>7s}  {'(p, s0, q)':22s} {'shipped':22s}"
+              " worst log2 error of E")
+        for m, (wc, e, worst) in measure_taps().items():
+            sw, se = shipped[m]
+            print(f"{m:11s} {wc:6.3f} {sw:7.3f}  ({e[0]:.2f}, {e[1]:.3f}, {e[2]:.2f})"
+                  f"{'':6s} {str(se):22s} {worst:.2f}")
+        return
     cases = (("plane", acc.PLANE, (a.size, a.size * 3 // 4)),
              ("sphere", acc.FAR, (a.size, a.size)))
     nodes = a.nodes.split(",")

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import tap_rule
 
 import texgraph
 from texgraph import noise
+from texgraph.core.context import EvalContext
 from texgraph.core.engine import Engine
-from texgraph.kernels.gradient_noise import ABS_MEAN3, SQ_MEAN3
 from texgraph.renderer import load_scene, render_scene
 
 RECEDING_PLANE = {"geometry": "plane", "camera": {"position": [0.0, -1.7, 0.5],
@@ -92,21 +93,6 @@ def test_preview_footprint_is_the_distance_to_the_neighbouring_hits():
     render_scene(scene, w, h, rec4, supersample=4)
     sub = rec4.ctxs[0].dp_width.reshape(h * w, 16).astype(np.float64)
     np.testing.assert_allclose(sub.mean(axis=1), ctx.dp_width / 4.0, rtol=0.05)
-
-
-def test_preview_nodes_band_limit_with_the_per_point_footprint():
-    g = graph("fbm", "auto", FRACTALS["fbm"])
-    scene = load_scene(DISTANT_SPHERE)
-    rec = Recorder()
-    render_scene(scene, 48, 48, rec)
-    ctx = rec.ctxs[0]
-    out, _ = texgraph.evaluate(g, ctx, ["emission"], engine=Engine())
-    s = FRACTALS["fbm"]["scale"]
-    ref = noise.fbm3(ctx.p * s, octaves=8.0, footprint=ctx.dp_width.astype(np.float64) * s,
-                     precision="double")
-    np.testing.assert_allclose(out["emission"][:, 0], (ref + 2.0) / 4.0, atol=2e-6)
-    point = noise.fbm3(ctx.p * s, octaves=8.0, precision="double")
-    assert np.abs(ref - point).max() > 0.1  # the footprint really removed octaves
 
 
 def test_band_limited_octaves_fade_smoothly_with_the_footprint():
@@ -228,48 +214,39 @@ def _fade(x):
     return (1.0 - (1.0 - rms) * sm(x + 3.0)) * sm(2.0 - x)
 
 
-def _marble_reference(ctx, s, octaves=8.0, freq=5.0, amp=4.0, cut=2.0, rb=0.704):
-    """kernels/pattern.py ``marble`` written out in float64 NumPy (direction x, lacunarity 2,
-    gain 0.5): the phase spread amp^2 Var|n| sum_o 0.25^o (1 - 2 w_o R_o + w_o^2), with w_o
-    the turbulence's octave weight and R_o = 1 / (1 + (2^o s_rms / rb)^2); Var |n| from the
-    measured E|n| and E[n^2] the turbulence fades to."""
-    var_abs = SQ_MEAN3 - ABS_MEAN3 ** 2
-    q = ctx.p * s
-    fw = ctx.dp_width.astype(np.float64) * s * cut
-    t = noise.turbulence3(q, octaves=octaves, footprint=fw, precision="double")
-    dx = ctx.duv_dx.astype(np.float64)
-    dy = ctx.duv_dy.astype(np.float64)
-    du, dv = ctx.dpdu.astype(np.float64), ctx.dpdv.astype(np.float64)
-    qx = (du * dx[:, :1] + dv * dx[:, 1:]) * s
-    qy = (du * dy[:, :1] + dv * dy[:, 1:]) * s
-    len2 = (qx ** 2).sum(1) + (qy ** 2).sum(1)
-    kb = np.sinc(freq * qx[:, 0] / 2 / np.pi) * np.sinc(freq * qy[:, 0] / 2 / np.pi)
-    none = len2 == 0  # no tangents: the footprint stands in for both axes
-    kb = np.where(none, np.sinc(freq * fw / 2 / np.pi), kb)
-    len2 = np.where(none, fw * fw, len2)
-    spread = 0.0
-    for o in range(int(np.ceil(octaves))):
-        w = np.where(fw > 0, _fade(np.log2(np.where(fw > 0, fw, 1.0)) + o), 1.0)
-        r = 1.0 / (1.0 + 4.0 ** o * len2 / 2.0 / rb ** 2)
-        spread = spread + 0.25 ** o * (1.0 - 2.0 * w * r + w * w)
-    s2 = amp ** 2 * var_abs * spread
-    return 0.5 + 0.5 * np.sin(freq * q[:, 0] + amp * t) * kb * np.exp(-0.5 * s2)
+def _marble_reference(ctx, s):
+    """tap_rule.marble on the context's geometry (scale s, direction x), and the samples it
+    covers (blocks without taps)."""
+    mx = np.eye(3) * s
+    L, S, a2, b2 = tap_rule.axes64(mx, *(np.asarray(a, np.float64) for a in (
+        ctx.duv_dx, ctx.duv_dy, ctx.dpdu, ctx.dpdv)), ctx.dp_width.astype(np.float64), s)
+    return tap_rule.marble(np.asarray(ctx.p, np.float64) * s, L, S, a2, b2, 8.0)
 
 
 def test_marble_filter_is_its_formula_in_previews_bakes_and_bare_points():
+    """Where a block has no taps (kernels/fractal_taps.py), marble is its one-sine formula
+    (tests/tap_rule.py); the blocks with taps are checked against supersampled renders
+    (test_band_limited_is_closer_to_the_256spp_reference, tests/test_filtering.py)."""
     g = graph("marble", "auto", FRACTALS["marble"])
     rec = Recorder()
     render_scene(load_scene(RECEDING_PLANE), 64, 48, rec)
-    ctxs = {"preview": rec.ctxs[0], "bake": texgraph.core.context.grid_context(33, 17)}
+    c = rec.ctxs[0]  # its footprints / 16: the top octaves near the pixel frequency
+    fine = EvalContext(c.uv, c.p, c.duv_dx / 16, c.duv_dy / 16, c.dp_width / 16, c.dpdu, c.dpdv,
+                       c.time, None, c.key + "/16")
+    ctxs = {"preview": fine, "bake": texgraph.core.context.grid_context(384, 384)}
     rng = np.random.default_rng(4)
     pts = rng.uniform(-3, 3, (500, 3))
+    # a footprint without tangents, as wide as the top octave's pixel frequency
     ctxs["points"] = texgraph.core.context.points_context(pts[:, :2], pts, dp_width=np.full(
-        500, 0.02))  # footprint without tangents
+        500, 2.0e-3))
     for name, ctx in ctxs.items():
         got = texgraph.evaluate(g, ctx, ["emission"], engine=Engine())[0]["emission"][:, 0]
-        ref = _marble_reference(ctx, 8.0)
-        assert np.abs(got - ref).max() < 2e-5, name
-        assert np.abs(ref - _marble_reference(ctx, 8.0, cut=1e-9)).max() > 1e-3, name
+        ref, covered = _marble_reference(ctx, 8.0)
+        assert covered.sum() >= 0.25 * ctx.n, name
+        assert np.abs(got - ref)[covered].max() < 2e-5, name
+        point = texgraph.evaluate(graph("marble", "off", FRACTALS["marble"]), ctx,
+                                  ["emission"], engine=Engine())[0]["emission"][:, 0]
+        assert np.abs(got - point)[covered].max() > 1e-3, name  # the filter did something
 
 
 def test_marble_bake_equals_the_same_samples_as_plain_points():

@@ -3,12 +3,9 @@ section 4), against a supersampled reference computed here: the same node point-
 (antialias off) with 8 x 8 stratified-jittered rays per pixel, averaged. RMSE over pixels
 fully covered in both images.
 
-The issue's goal is auto >= 2x closer than off. With the octave weights of the centre
-sample only (kernels/octave_fade.py) that is out of reach for these nodes on this plane:
-from the measured box attenuation the best per-octave weight leaves var F (1 - rho^2) per
-octave, about 2.2x (fbm) and 1.7x (turbulence) at best for isotropic boxes, less on the
-plane's anisotropic footprints (bench/filtering.py reports the ratios). The margins test
-guards what the fade reaches now: it fails if the improvement over the old rule is lost.
+The issue's goal is auto >= 2x closer than off; the tap rule (kernels/fractal_taps.py)
+reaches it here with room: measured off/auto 3.48, 3.90, 2.90, 3.94 (the isotropic fade
+before it: 1.54, 1.48, 1.32, 1.36). The test holds the goal itself, not the measured values.
 """
 
 from __future__ import annotations
@@ -24,8 +21,7 @@ PLANE = {"geometry": "plane", "camera": {"position": [0.0, -1.7, 0.5],
          "lights": [], "background": 0.0}
 SIZE, REF_SS = (64, 48), 8
 PARAMS = {"scale": 4.0, "octaves": 10.0}
-# measured off/auto here: 1.54, 1.48, 1.32, 1.36 (the rule before: ~1.3, 1.15, 1.1, 1.1)
-MARGIN = {"fbm": 1.4, "turbulence": 1.3, "ridged": 1.2, "marble": 1.22}
+MARGIN = {"fbm": 2.0, "turbulence": 2.0, "ridged": 2.0, "marble": 2.0}  # issue 17 section 4
 
 
 def graph(t, aa):

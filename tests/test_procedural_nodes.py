@@ -7,11 +7,13 @@ import math
 
 import numpy as np
 import pytest
+import tap_rule
 from conftest import node_params
 
 from texgraph import noise
 from texgraph.core.context import grid_context, points_context
 from texgraph.core.spec import REGISTRY
+from texgraph.kernels import gradient_noise as kn
 from texgraph.nodes import noise_nodes, pattern_nodes  # noqa: F401  (registers the nodes)
 
 NODES = ("perlin", "fbm", "turbulence", "ridged", "cells", "wood", "marble", "checker",
@@ -105,17 +107,23 @@ def test_transform_order_matches_the_documented_formula():
     assert np.abs(got - noise.perlin3(connected)).max() < 1e-6
 
 
-def test_fractal_nodes_equal_the_array_api_with_their_footprint():
+def test_fractal_nodes_off_equal_the_array_api_and_auto_is_the_tap_rule():
     ctx = grid_context(16, 16)
     q = ctx.p * 4.0
-    fw = 4.0 / 16  # dp_width * scale
-    for node, fn in (("fbm", noise.fbm3), ("turbulence", noise.turbulence3),
-                     ("ridged", noise.ridged3)):
-        auto = run(node, ctx, octaves=4.5, seed=9)["value"]
+    L, S, a2, b2 = tap_rule.axes64(np.eye(3) * 4.0, *(np.broadcast_to(
+        np.asarray(a, np.float64), (ctx.n, a.shape[1])) for a in (
+        ctx.duv_dx, ctx.duv_dy, ctx.dpdu, ctx.dpdv)),
+        np.broadcast_to(ctx.dp_width.astype(np.float64), (ctx.n,)), 4.0)
+    for node, fn, mode in (("fbm", noise.fbm3, kn.FBM),
+                           ("turbulence", noise.turbulence3, kn.TURBULENCE),
+                           ("ridged", noise.ridged3, kn.RIDGED)):
+        auto = run(node, ctx, octaves=4.5)["value"]
         off = run(node, ctx, octaves=4.5, seed=9, antialias="off")["value"]
-        assert np.abs(auto - fn(q, octaves=4.5, seed=9, footprint=fw)).max() < 1e-6
         assert np.abs(off - fn(q, octaves=4.5, seed=9)).max() < 1e-6
-        assert np.abs(auto - off).max() > 1e-3  # 16 px cannot hold 4.5 octaves
+        if mode != kn.RIDGED:  # ridged's chains: tests/test_filtering.py's references
+            assert np.abs(auto - tap_rule.reference(q, L, S, a2, b2, mode, 4.5)).max() < 3e-5
+        assert np.abs(auto - run(node, ctx, octaves=4.5, antialias="off")["value"]).max() \
+            > 1e-3  # 16 px cannot hold 4.5 octaves
     hi = run("fbm", grid_context(1024, 4), octaves=4.5, antialias="auto")["value"]
     assert np.isfinite(hi).all()
 

@@ -53,11 +53,17 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels.lowlevel import LANES, blut, gfield8, stack_array
-from texgraph.kernels.octave_fade import _FM, fade_weights, prepare
+from texgraph.kernels.octave_fade import (  # noqa: F401  (the modes: kn.FBM ...)
+    _FM,
+    FBM,
+    RIDGED,
+    TURBULENCE,
+    combine,
+    prepare,
+)
 
 BLOCK = 256
 MAX_OCTAVES = 16
-FBM, TURBULENCE, RIDGED = 0, 1, 2
 # E|n| and E[n^2] over uniformly random points (measured, 2**22 samples for each of seeds
 # 0..3, spread +-1%): what a band-limited octave fades to in turbulence and ridged sums.
 ABS_MEAN3, SQ_MEAN3 = 0.2186, 0.0719
@@ -151,6 +157,15 @@ def load_block(p, xf, b0, m, bx, by, bz):
         by[j] = clean(xf[1, 0] * x + xf[1, 1] * y + xf[1, 2] * z + xf[1, 3])
         bz[j] = clean(xf[2, 0] * x + xf[2, 1] * y + xf[2, 2] * z + xf[2, 3])
 
+
+
+@njit(forceinline=True, nogil=True)
+def load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four):
+    """``load_block``, and (``four``) w[(b0 + j) * ws] cleaned into bw[j]."""
+    load_block(p, xf, b0, m, bx, by, bz)
+    if four:
+        for j in range(m):
+            bw[j] = clean(w[(b0 + j) * ws])
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
 def split(v, m, f, o, per, i0, i1, fr, F):
@@ -271,38 +286,54 @@ def noise4(q0, q1, j, fx, fy, fz, fq, F):
     return s0 + fade(fq, F) * (s1 - s0)
 
 
+@njit(inline="always")  # numba-level: the stack arrays must live in the caller's frame
+def _scratch(F):
+    """One octave's per-block work arrays: lattice cells, hash passes, fractions."""
+    u8 = np.uint8
+    cells = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+             stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+             stack_array(BLOCK, u8), stack_array(BLOCK, u8))
+    s = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+         stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8))
+    h = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+         stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+         stack_array(BLOCK, u8), stack_array(BLOCK, u8))
+    q0 = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+          stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+          stack_array(BLOCK, u8), stack_array(BLOCK, u8))
+    q1 = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+          stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
+          stack_array(BLOCK, u8), stack_array(BLOCK, u8))
+    fr = (stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F),
+          stack_array(BLOCK, F))
+    return cells, s, h, (stack_array(BLOCK, u8), stack_array(BLOCK, u8)), q0, q1, fr
+
+
 @njit(forceinline=True, nogil=True, fastmath=_FM)
-def accumulate(mode, m, o, n, amp, aa, acc, prev, offset, feedback, mean_abs, mean_r, F):
-    """Add octave o (noise n, fades aa) to acc; a faded octave contributes its mean instead.
-    Ridged keeps its feedback signal in prev."""
-    if mode == FBM:
+def octave_noise(bx, by, bz, bw, m, f, o, per, tab, sc, F, n, four):
+    """n[:m] = the noise of octave o (lattice frequency f, period per) at the block's points
+    (bw read only when ``four``); sc: ``_scratch``."""
+    (ix0, ix1, iy0, iy1, iz0, iz1, iw0, iw1), s, h, (t0, t1), q0, q1, (fx, fy, fz, fq) = sc
+    split(bx, m, f, o * _STEP[0], per, ix0, ix1, fx, F)
+    split(by, m, f, o * _STEP[1], per, iy0, iy1, fy, F)
+    split(bz, m, f, o * _STEP[2], per, iz0, iz1, fz, F)
+    if four:
+        split(bw, m, f, 0.0, per, iw0, iw1, fq, F)
+        hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, T_PERM, s, h)
+        hash4(tab, m, iw0, iw1, h, t0, t1, q0, q1)
         for j in range(m):
-            acc[j] += amp * aa[j] * n[j]
-    elif mode == TURBULENCE:
-        for j in range(m):
-            acc[j] += amp * (aa[j] * abs(n[j]) + (F(1.0) - aa[j]) * mean_abs)
+            n[j] = noise4(q0, q1, j, fx[j], fy[j], fz[j], fq[j], F)
     else:
+        hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, T_CODE3, s, h)
         for j in range(m):
-            wgt = F(1.0) if o == 0 else min(max(prev[j] * feedback, F(0.0)), F(1.0))
-            s = offset - abs(n[j])
-            s = wgt * (aa[j] * s * s + (F(1.0) - aa[j]) * mean_r)
-            acc[j] += amp * s
-            prev[j] = s
+            n[j] = noise3(h, j, fx[j], fy[j], fz[j], F)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
-def combine(mode, m, o, ncomp, low, n, amp, na, aa, acc, prev, offset, feedback, mean_abs,
-            mean_r, F):
-    if mode == FBM and low >= o + 1.0:  # the common case: no footprint fade at all
-        for j in range(m):
-            acc[j] += amp * n[j]
-    elif mode == TURBULENCE and o >= ncomp:  # faded out for the whole block: its mean
-        c = amp * mean_abs
-        for j in range(m):
-            acc[j] += c
-    elif mode != FBM or o < ncomp:
-        fade_weights(m, o, ncomp, low, na, aa, F)
-        accumulate(mode, m, o, n, amp, aa, acc, prev, offset, feedback, mean_abs, mean_r, F)
+@njit(forceinline=True, nogil=True)
+def _means(offset, four):
+    """(E|n|, E(offset - |n|)**2): what a faded octave contributes to turbulence, ridged."""
+    a_mean, s_mean = (ABS_MEAN4, SQ_MEAN4) if four else (ABS_MEAN3, SQ_MEAN3)
+    return a_mean, offset * offset - 2.0 * offset * a_mean + s_mean
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM)
@@ -313,41 +344,19 @@ def _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mo
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
     bw = stack_array(BLOCK, np.float64)
-    u8 = np.uint8
-    ix0, ix1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
-    iy0, iy1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
-    iz0, iz1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
-    iw0, iw1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
-    s = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
-         stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8))
-    h = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
-         stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
-         stack_array(BLOCK, u8), stack_array(BLOCK, u8))
-    t0, t1 = stack_array(BLOCK, u8), stack_array(BLOCK, u8)
-    q0 = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
-          stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
-          stack_array(BLOCK, u8), stack_array(BLOCK, u8))
-    q1 = (stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
-          stack_array(BLOCK, u8), stack_array(BLOCK, u8), stack_array(BLOCK, u8),
-          stack_array(BLOCK, u8), stack_array(BLOCK, u8))
-    fx, fy, fz = stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F)
-    fq = stack_array(BLOCK, F)
+    sc = _scratch(F)
     na, aa, n = stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F)
     acc, prev = stack_array(BLOCK, F), stack_array(BLOCK, F)
     octaves = min(max(octaves, 0.0), float(MAX_OCTAVES))
     nmax = int(np.ceil(octaves))
     inv_log_lac = 1.0 / max(math.log2(lac), 1e-9)
     ws = 1 if w.shape[0] > 1 else 0
-    a_mean, s_mean = (ABS_MEAN4, SQ_MEAN4) if four else (ABS_MEAN3, SQ_MEAN3)
-    mean_abs = F(a_mean)
-    mean_r = F(offset * offset - 2.0 * offset * a_mean + s_mean)
+    a_mean, r_mean = _means(offset, four)
+    mean_abs, mean_r = F(a_mean), F(r_mean)
     off, fb = F(offset), F(feedback)
     for b0 in range(lo, hi, BLOCK):
         m = min(BLOCK, hi - b0)
-        load_block(p, xf, b0, m, bx, by, bz)
-        if four:
-            for j in range(m):
-                bw[j] = clean(w[(b0 + j) * ws])
+        load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four)
         low, top = prepare(fw, b0, m, inv_log_lac, na, F)
         ncomp = min(nmax, int(np.ceil(top)))
         for j in range(m):
@@ -358,19 +367,7 @@ def _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mo
         for o in range(nmax):
             if o < ncomp:
                 per = max(1, int(round(period * f))) if period > 0 else 0
-                split(bx, m, f, o * _STEP[0], per, ix0, ix1, fx, F)
-                split(by, m, f, o * _STEP[1], per, iy0, iy1, fy, F)
-                split(bz, m, f, o * _STEP[2], per, iz0, iz1, fz, F)
-                if four:
-                    split(bw, m, f, 0.0, per, iw0, iw1, fq, F)
-                    hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, T_PERM, s, h)
-                    hash4(tab, m, iw0, iw1, h, t0, t1, q0, q1)
-                    for j in range(m):
-                        n[j] = noise4(q0, q1, j, fx[j], fy[j], fz[j], fq[j], F)
-                else:
-                    hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, T_CODE3, s, h)
-                    for j in range(m):
-                        n[j] = noise3(h, j, fx[j], fy[j], fz[j], F)
+                octave_noise(bx, by, bz, bw, m, f, o, per, tab, sc, F, n, four)
             combine(mode, m, o, ncomp, low, n, F(amp * min(1.0, octaves - o)), na, aa, acc,
                     prev, off, fb, mean_abs, mean_r, F)
             f *= lac
@@ -385,8 +382,9 @@ def fractal3(lo, hi, p, xf, fw, tab, octaves, lac, gain, offset, feedback, mode,
 
     Octave i (0 <= i < ceil(octaves)) is noise(xf(p) * lac**i + i * _STEP) with amplitude
     gain**i, times min(1, octaves - i) (fractional octaves), times its footprint fade.
-    ``fw`` (N,) or (1,) float32: footprint in noise units (0 = none). ``period`` > 0 tiles
-    octave i with period round(period * lac**i). mode: FBM, TURBULENCE or RIDGED.
+    ``fw`` (N,) or (1,) float32: footprint in noise units (0 = none; octave_fade's isotropic
+    rule). ``period`` > 0 tiles octave i with period round(period * lac**i). mode: FBM,
+    TURBULENCE or RIDGED.
     """
     _fractal(lo, hi, p, xf[0], xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period,
              F, out, False)  # xf[0] stands in for the unread w

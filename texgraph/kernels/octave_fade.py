@@ -1,26 +1,47 @@
-"""Footprint band-limiting of fractal sums: how much of each octave a sample's footprint
-keeps.
+"""Footprint band-limiting of fractal sums: how much of each octave a sample keeps, and where
+it is evaluated. Two rules, both for the fractal kernels (``gradient_noise``):
 
+Isotropic fade (``prepare``, ``fade_weights``, ``combine``): texgraph.noise's ``footprint``
+---------------------------------------------------------------------------------------------
 Convention: d (noise units, > 0) is the footprint, f = lacunarity**o the lattice frequency
 of octave o and x = log2(f d). Octave o is weighted by ``fade_of(x)``, the RMS that a box
 filter of side d leaves of a Perlin octave (measured: bench/filtering.py ``measure_curve``,
 random plane orientations), in the closed form 1 / sqrt(1 + (f d / FADE_A)**2), taken to 1
 below x = X_FULL and to 0 at x = X_TOP (smoothsteps one unit wide). A faded octave's
-remainder goes to its mean (gradient_noise). Lattice frequencies up to f = 2**X_TOP / d are
-computed: one octave more than the old smoothstep rule (1 at f d <= 1, 0 at f d >= 2), and
-still never more than the point-sampled sum.
-
+remainder goes to its mean. Lattice frequencies up to f = 2**X_TOP / d are computed.
 In the kernels the weight is tabulated in octave units, t = na - o with
 na = (X_TOP - log2 d) / log2 lacunarity (``prepare``): t = X_TOP - x for lacunarity 2; for
-other lacunarities the same table spans WIDTH octaves instead of WIDTH units of x (the loop
-does not pass the lacunarity to ``fade_weights``). ``prepare`` returns the block's lowest na
-minus (WIDTH - 1), so the fractal loop's shortcut ``low >= o + 1`` (weight 1 for the whole
-block) holds exactly where t >= WIDTH. One rule for the fractal kernels (``gradient_noise``)
-and marble's filter (``pattern``). ``_FM`` is the fastmath flag set every noise kernel
-compiles with (never nnan/ninf: inputs may be NaN).
+other lacunarities the same table spans WIDTH octaves instead of WIDTH units of x. ``prepare``
+returns the block's lowest na minus (WIDTH - 1), so the fractal loop's shortcut
+``low >= o + 1`` (weight 1 for the whole block) holds exactly where t >= WIDTH.
+
+Taps (``footprint_axes``, ``allocate``, ``tap_weight``): the nodes' ``antialias: auto``
+---------------------------------------------------------------------------------------
+The pixel is the parallelogram c + s L + t S (s, t in [-1/2, 1/2]) of its two screen-axis
+steps mapped into noise space, L the longer; a = |L|, b = |S| in noise units, so octave o
+sees f a x f b lattice cells. Octave o is evaluated at K taps, the centroids of a split of
+the parallelogram into K equal cells (``TAPS``): 1 (the centre), 2 (+-L/4), or 4 (+-L/8,
++-3L/8 along L; the 2 x 2 grid +-L/4 +-S/4 when b / a > ISO). Its taps' mean is weighted by
+H(f a / na) H(f b / nb) T(f a), na x nb the split, H(x) = 1 / (1 + W_C x**2) the regression
+of a box mean on its centre sample (fit to bench/filtering.py ``measure_taps``; per mode,
+since |n| and the ridges carry more detail than n), T a smoothstep in (f a)**2 from 1 at
+f a = 2**0.5 to 0 at 2**TAP_TOP; the remainder goes to the octave's mean, and octaves that
+no sample of a block keeps are not computed. The octaves so skipped are spent on taps: a
+block computes at most ceil(octaves) noise evaluations per sample, as point sampling does.
+``allocate`` hands them out greedily by the modelled squared error each buys, amplitude**2
+(E(s) - E(s') / K') per extra evaluation, E(s) = s**p / (1 + (s / s0)**(p + q)) the error
+of one weighted tap on a box of RMS side s (``E_MODEL``, fit to the same measurement).
+Slots: ridged (whose feedback is not linear) and marble (whose sine is not) keep 4 sums per
+sample, one per cell of the finest split, fed by the tap whose cell contains it
+(``slot_of``).
+
+``_FM`` is the fastmath flag set every noise kernel compiles with (never nnan/ninf: inputs may
+be NaN).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -28,6 +49,7 @@ from numba import njit
 from texgraph.kernels import fastmath
 
 _FM = {"nsz", "arcp", "contract", "afn"}  # never nnan/ninf
+FBM, TURBULENCE, RIDGED = 0, 1, 2
 
 FADE_A = 0.837  # f d at which the box keeps 1/sqrt(2) of an octave's RMS (fit at x = 0)
 X_FULL, X_TOP = -3.0, 2.0
@@ -112,3 +134,206 @@ def fade_weights(m, o, ncomp, low, na, aa, F):
         fo = F(o)
         for j in range(m):
             aa[j] = aa_weight(na[j] - fo, F)
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM)
+def accumulate(mode, m, o, n, amp, aa, acc, prev, offset, feedback, mean_abs, mean_r, F):
+    """Add octave o (noise n, fades aa) to acc; a faded octave contributes its mean instead.
+    Ridged keeps its feedback signal in prev."""
+    if mode == FBM:
+        for j in range(m):
+            acc[j] += amp * aa[j] * n[j]
+    elif mode == TURBULENCE:
+        for j in range(m):
+            acc[j] += amp * (aa[j] * abs(n[j]) + (F(1.0) - aa[j]) * mean_abs)
+    else:
+        for j in range(m):
+            wgt = F(1.0) if o == 0 else min(max(prev[j] * feedback, F(0.0)), F(1.0))
+            s = offset - abs(n[j])
+            s = wgt * (aa[j] * s * s + (F(1.0) - aa[j]) * mean_r)
+            acc[j] += amp * s
+            prev[j] = s
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM)
+def combine(mode, m, o, ncomp, low, n, amp, na, aa, acc, prev, offset, feedback, mean_abs,
+            mean_r, F):
+    """Octave o of the isotropic rule into acc."""
+    if mode == FBM and low >= o + 1.0:  # the common case: no footprint fade at all
+        for j in range(m):
+            acc[j] += amp * n[j]
+    elif mode == TURBULENCE and o >= ncomp:  # faded out for the whole block: its mean
+        c = amp * mean_abs
+        for j in range(m):
+            acc[j] += c
+    elif mode != FBM or o < ncomp:
+        fade_weights(m, o, ncomp, low, na, aa, F)
+        accumulate(mode, m, o, n, amp, aa, acc, prev, offset, feedback, mean_abs, mean_r, F)
+
+
+# --- taps ----------------------------------------------------------------------------------
+
+TAP_TOP = 1.5  # log2(f a) at which an octave's weight reaches 0
+_X_TOP, _X_FADE = 2.0**TAP_TOP, 2.0**(TAP_TOP - 1.0)
+ISO = 2.0**-1.5  # b / a above which 4 taps form a 2 x 2 grid instead of a line along L
+W_C = (0.321, 0.600, 0.636)  # H's constant: fbm, turbulence, ridged (filtering.py --taps)
+E_MODEL = ((5.15, 0.660, 0.80), (3.15, 0.637, 1.40), (2.90, 0.637, 1.50))  # (p, s0, q)
+SINGLE, PAIR, LINE, GRID = 0, 1, 2, 3  # tap patterns: 1, 2 along L, 4 along L, 2 x 2
+_BIG = 1e30  # squared footprint steps (and fw) beyond this (or NaN): no footprint
+W_ONE = 2.0**-10  # tap weights within this of 1 are 1 (``tap_weight``)
+
+
+def err_model(s, mode):
+    """E_MODEL's squared error of one weighted tap on a box of RMS side s (lattice cells),
+    in units of the octave's variance (NumPy)."""
+    p, s0, q = E_MODEL[mode]
+    s = np.asarray(s, np.float64)
+    return s**p / (1.0 + (s / s0) ** (p + q))
+
+
+_E_LO, _E_STEP = -16.0, 0.125  # the kernels' table of err_model over log2 s
+_ETAB = np.stack([err_model(np.exp2(_E_LO + np.arange(257) * _E_STEP), k) for k in range(3)])
+_ETAB.flags.writeable = False
+
+
+@njit(forceinline=True, nogil=True)
+def tap_pattern(pattern):
+    """(taps, cells along L, cells along S) of a pattern."""
+    if pattern == SINGLE:
+        return 1, 1, 1
+    if pattern == PAIR:
+        return 2, 2, 1
+    return (4, 4, 1) if pattern == LINE else (4, 2, 2)
+
+
+@njit(forceinline=True, nogil=True)
+def tap_offset(pattern, t):
+    """(s, t) of tap t of a pattern: the centre of its cell, in units of (L, S)."""
+    if pattern == SINGLE:
+        return 0.0, 0.0
+    if pattern == PAIR:
+        return 0.5 * t - 0.25, 0.0
+    if pattern == LINE:
+        return 0.25 * t - 0.375, 0.0
+    return 0.5 * (t // 2) - 0.25, 0.5 * (t % 2) - 0.25
+
+
+@njit(forceinline=True, nogil=True)
+def slot_of(pattern, t, i):
+    """Whether tap t of ``pattern`` feeds slot i (the cells of LINE / GRID are slots 0-3;
+    PAIR's tap t covers slots 2t and 2t + 1, SINGLE's all four)."""
+    if pattern == SINGLE:
+        return True
+    if pattern == PAIR:
+        return i // 2 == t
+    return i == t
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+def _step(mx, duv, dpdu, dpdv, i):
+    """The screen-axis step duv[i] through the tangents and mx into noise space (float32)."""
+    a, b = duv[2 * i], duv[2 * i + 1]
+    vx = a * dpdu[3 * i] + b * dpdv[3 * i]
+    vy = a * dpdu[3 * i + 1] + b * dpdv[3 * i + 1]
+    vz = a * dpdu[3 * i + 2] + b * dpdv[3 * i + 2]
+    return (mx[0] * vx + mx[1] * vy + mx[2] * vz, mx[3] * vx + mx[4] * vy + mx[5] * vz,
+            mx[6] * vx + mx[7] * vy + mx[8] * vz)
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+def footprint_axes(i, mx, fields):
+    """(Lx, Ly, Lz, Sx, Sy, Sz, a**2, b**2) of sample i, float32: its screen-axis steps
+    (flattened (N, 2) float32 uv differentials through the flattened (N, 3) float32
+    tangents) mapped by mx (9,) float32 (a row-major 3 x 3) into noise space, the longer
+    first, and their squared lengths. fields: ``block_fields``. Without tangents (both steps
+    0) the isotropic footprint dp_width[i] * scale (noise units; formed in float64, capped at
+    1e30 as texgraph.nodes.noise_nodes.scaled_footprint) stands in along noise x and y; a
+    non-finite or huge step, or then a footprint <= 0 or NaN, means none (a = b = 0).
+    Branch-free (selects, no square root), so a loop over samples vectorises -- when the
+    arrays are sliced to the block and i is the loop index (``block_fields``): the strided
+    loads then become shuffles, where an offset index makes them gathers (3x slower here)."""
+    dw, duv_dx, duv_dy, dpdu, dpdv, scale = fields
+    x0, x1, x2 = _step(mx, duv_dx, dpdu, dpdv, i)
+    y0, y1, y2 = _step(mx, duv_dy, dpdu, dpdv, i)
+    lx, ly = x0 * x0 + x1 * x1 + x2 * x2, y0 * y0 + y1 * y1 + y2 * y2
+    sw = ly > lx
+    l0, l1, l2 = (y0 if sw else x0), (y1 if sw else x1), (y2 if sw else x2)
+    s0, s1, s2 = (x0 if sw else y0), (x1 if sw else y1), (x2 if sw else y2)
+    a2, b2 = max(lx, ly), min(lx, ly)
+    ok = (lx <= np.float32(_BIG)) & (ly <= np.float32(_BIG))  # False for NaN and inf, each
+    x = np.float64(dw[i]) * scale
+    d = np.float32(x if x < 1e30 else 1e30 if x >= 1e30 else 0.0)  # NaN -> 0: none
+    iso = ok and a2 == 0 and d > 0 and d <= np.float32(_BIG)
+    keep = ok and not iso
+    z = np.float32(0.0)
+    return ((d if iso else l0 if keep else z), (l1 if keep else z), (l2 if keep else z),
+            (s0 if keep else z), (d if iso else s1 if keep else z), (s2 if keep else z),
+            (d * d if iso else a2 if keep else z), (d * d if iso else b2 if keep else z))
+
+
+@njit(forceinline=True, nogil=True)
+def block_fields(geo, b0, m, uniform):
+    """The fields of geo = (dp_width, duv_dx, duv_dy, dpdu, dpdv, scale) (flattened float32
+    context fields; scale: the footprint's, float64) for samples [b0, b0 + m), indexed from
+    0; uniform: all of one sample (index 0)."""
+    dw, duv_dx, duv_dy, dpdu, dpdv, scale = geo
+    if uniform:
+        return dw[:1], duv_dx[:2], duv_dy[:2], dpdu[:3], dpdv[:3], scale
+    return (dw[b0:b0 + m], duv_dx[2 * b0:2 * (b0 + m)], duv_dy[2 * b0:2 * (b0 + m)],
+            dpdu[3 * b0:3 * (b0 + m)], dpdv[3 * b0:3 * (b0 + m)], scale)
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+def tap_weight(xa2, u2, v2, F):
+    """The weight of an octave on a footprint of (f a)**2 = xa2 lattice cells squared whose
+    taps' cells measure u2 = W_C (f a / na)**2 by v2 = W_C (f b / nb)**2: H H T, with T's
+    smoothstep taken over xa2 (from 1 at _X_FADE**2 to 0 at _X_TOP**2); 1 where u2 + v2 <
+    W_ONE (where it would be above 1 - W_ONE: so blocks whose samples are all there skip
+    the weights), and so without a footprint."""
+    t = min(max((F(_X_TOP**2) - xa2) * F(1.0 / (_X_TOP**2 - _X_FADE**2)), F(0.0)), F(1.0))
+    w = t * t * (F(3.0) - F(2.0) * t) / ((F(1.0) + u2) * (F(1.0) + v2))
+    return F(1.0) if u2 + v2 < F(W_ONE) else w
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+def _err(mode, ls):
+    """err_model at log2 s = ls, interpolated from _ETAB (0 below its range)."""
+    u = min(max((ls - _E_LO) * (1.0 / _E_STEP), 0.0), 255.0)
+    k = int(u)
+    a = _ETAB[mode, k]
+    return a + (u - k) * (_ETAB[mode, k + 1] - a)
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+def allocate(kk, gains, ncomp, spare, la, lb, log_lac, gain, octaves, mode):
+    """Taps per octave into kk[:ncomp] (1, 2 or 4) for a block whose typical footprint is
+    2**la x 2**lb (noise units, la >= lb), spending at most ``spare`` extra evaluations;
+    gains: scratch (2 MAX_OCTAVES,). Returns the block's finest pattern."""
+    grid = lb - la > math.log2(ISO)
+    r2 = fastmath.exp2_coarse(2.0 * (lb - la))  # (b / a)**2
+    # log2 of the RMS sides of one tap's cell, relative to log2 f a
+    c1 = 0.5 * fastmath.log2(0.5 * (1.0 + r2))
+    c2 = 0.5 * fastmath.log2(0.5 * (0.25 + r2))
+    c4 = 0.5 * fastmath.log2(0.125 * (1.0 + r2) if grid else 0.5 * (0.0625 + r2))
+    for o in range(ncomp):
+        kk[o] = 1
+        x = la + o * log_lac
+        amp = gain**o * min(1.0, octaves - o)
+        e2 = 0.5 * _err(mode, x + c2)
+        gains[2 * o] = amp * amp * (_err(mode, x + c1) - e2)
+        gains[2 * o + 1] = 0.5 * amp * amp * (e2 - 0.25 * _err(mode, x + c4))
+    while spare >= 1:
+        best, at, cost = 0.0, -1, 0
+        for o in range(ncomp):
+            if kk[o] == 1 and gains[2 * o] > best:
+                best, at, cost = gains[2 * o], o, 1
+            elif kk[o] == 2 and spare >= 2 and gains[2 * o + 1] > best:
+                best, at, cost = gains[2 * o + 1], o, 2
+        if at < 0:
+            break
+        kk[at] += cost
+        spare -= cost
+    finest = 1
+    for o in range(ncomp):
+        finest = max(finest, kk[o])
+    return SINGLE if finest == 1 else PAIR if finest == 2 else GRID if grid else LINE

@@ -19,8 +19,15 @@ from numba import njit
 from texgraph.kernels import fastmath as fm
 from texgraph.kernels.cells import M32, cell_hash
 from texgraph.kernels.gradient_noise import BLOCK
-from texgraph.kernels.lowlevel import lut, stack_array
-from texgraph.kernels.octave_fade import aa_weight, fade_top
+from texgraph.kernels.lowlevel import stack_array
+from texgraph.kernels.octave_fade import (
+    PAIR,
+    SINGLE,
+    block_fields,
+    footprint_axes,
+    tap_offset,
+    tap_pattern,
+)
 
 MAX_ROWS = 64
 _TINY = 1e-12
@@ -169,73 +176,69 @@ def gradient(lo, hi, q, w, kind, repeat, out):
 
 
 @njit(forceinline=True, nogil=True, error_model="numpy")
-def _axis(m, lin, i, t0, t1, duv):
-    """The screen-axis step v = du t0[i] + dv t1[i], (du, dv) = duv[i] (object space;
-    clamped, NaN -> 0): returns (lin . v, |M v|^2), its length across the veins and its
-    squared pattern-space length. t0, t1, duv are flattened (N * 3,) and (N * 2,): ``lut``
-    reads them with affine 32-bit offsets, which LLVM vectorises (2-D indexing there has
-    runtime strides)."""
-    a, b = np.float64(lut(duv, 2 * i)), np.float64(lut(duv, 2 * i + 1))
-    vx = _c(a * lut(t0, 3 * i) + b * lut(t1, 3 * i))
-    vy = _c(a * lut(t0, 3 * i + 1) + b * lut(t1, 3 * i + 1))
-    vz = _c(a * lut(t0, 3 * i + 2) + b * lut(t1, 3 * i + 2))
-    mx = m[0, 0] * vx + m[0, 1] * vy + m[0, 2] * vz
-    my = m[1, 0] * vx + m[1, 1] * vy + m[1, 2] * vz
-    mz = m[2, 0] * vx + m[2, 1] * vy + m[2, 2] * vz
-    return lin[0] * vx + lin[1] * vy + lin[2] * vz, mx * mx + my * my + mz * mz
+def _slot_pos(code, i):
+    """(s, t) of slot i's cell centre under the tap pattern ``code`` (units of L, S)."""
+    return tap_offset(code, i // 2 if code == PAIR else 0 if code == SINGLE else i)
 
 
 @njit(forceinline=True, nogil=True, error_model="numpy")
-def _vein_inputs(i, m, lin, fw, duv_dx, duv_dy, dpdu, dpdv):
-    """(d, ax, ay, len2) of sample i for ``_vein_k``; branch-free."""
-    a, la = _axis(m, lin, i, dpdu, dpdv, duv_dx)
-    b, lb = _axis(m, lin, i, dpdu, dpdv, duv_dy)
-    d = np.float64(lut(fw, i))
-    d = min(d, 1e30) if d > 0.0 else 0.0  # NaN -> 0: no footprint
-    t = la + lb > 0.0  # no tangents: the isotropic footprint stands in for both axes
-    return d, (a if t else d), (b if t else 0.0), (la + lb if t else d * d)
+def _vein_filter(i, j, mx, d, freq, amp2v, fields, codes, spread):
+    """(freq d . L, freq d . S, K) of sample i (row j of the block's ``fields``): the phase
+    steps across the pixel's two axes (``octave_fade.footprint_axes``) and the filter
+    factor of a slot's sine: the box filter of the linear phase over the slot's cell, times
+    exp(-amp^2 Var|n| spread / 2)."""
+    l0, l1, l2, s0, s1, s2, a, b = footprint_axes(j, mx, fields)
+    dl = freq * (d[0] * l0 + d[1] * l1 + d[2] * l2)
+    ds = freq * (d[0] * s0 + d[1] * s1 + d[2] * s2)
+    _, na, nb = tap_pattern(codes[i])
+    k = fm.sinc2(0.5 * abs(dl) / na, 0.5 * abs(ds) / nb)
+    return dl, ds, k * fm.exp2_coarse(-0.5 / fm._LN2 * min(amp2v * spread[i], 1e4))
+
+
+@njit(forceinline=True, nogil=True, error_model="numpy")
+def _slot_sines(b0, nb, nsl, ph, dl, ds, amp, slots, codes, res, libm):
+    """res[j] = the sum over nsl of the 4 slots (evenly spread: 1, 2 or all 4) of sample
+    b0 + j's vein sine; returns how many phases were beyond the fast sine's range (the sums
+    are then to be taken again with ``libm``, which those phases then use). Slots outside,
+    samples inside: the sample loop vectorises."""
+    big = 0
+    for j in range(nb):
+        res[j] = 0.0
+    for s in range(nsl):
+        si = (s * 4) // nsl
+        for j in range(nb):
+            i = b0 + j
+            u, v = _slot_pos(codes[i], si)
+            q = ph[j] + u * dl[j] + v * ds[j] + amp * slots[4 * i + si]
+            if libm:  # only the phases that need it: the others' bits stay the fast sine's
+                res[j] += np.sin(q) if not abs(q) <= fm.SIN_LIMIT else fm.sin(q)
+            else:
+                res[j] += fm.sin(q)
+                big += not abs(q) <= fm.SIN_LIMIT
+    return big
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv, uniform, m,
-           inv_log_lac, octaves, g2, r2, var_abs, grad2, out):
-    """Marble 0.5 + 0.5 sin(phase) K with phase = freq (lin[:3] . p + lin[3]) + amp turb
-    (lin = d^T M, d . offset: the pattern-space coordinate across the veins).
+def marble(lo, hi, p, lin, turb, freq, amp, filt, geo, uniform, mx, d, var_abs, slots, spread,
+           codes, out):
+    """Marble 0.5 + 0.5 sin(phase) with phase = freq (lin[:3] . p + lin[3]) + amp turb
+    (lin = d^T M, d . offset: the pattern-space coordinate across the veins; d the unit
+    direction, M = mx the transform).
 
-    K = 1 point-samples (``filt`` False). Otherwise K is the box filter of the sine over the
-    pixel, whose pattern-space edges are qx, qy = M dp/dx, M dp/dy (from the uv
-    differentials and tangents): the phase is taken as linear across the pixel, so the base
-    term gives sinc(freq (d . qx) / 2) sinc(freq (d . qy) / 2) -- anisotropic, unlike the
-    isotropic footprint, so veins across a receding plane's long axis stay sharp. The
-    turbulence inside the pixel differs from the value sampled at its centre by a random
-    phase, taken as Gaussian: its variance is amp^2 Var|n| sum_o a_o^2 (1 - 2 w_o R_o +
-    w_o^2), where a_o = gain^o min(1, octaves - o) is octave o's amplitude, w_o the weight
-    the turbulence gave it (``octave_fade.aa_weight`` of the footprint fw: 1 kept, 0 replaced
-    by its mean) and R_o = 1 / (1 + (f_o s / TURB_R_B)^2) the regression of |noise| over the
-    pixel on its centre value (f_o = lac^o, s = sqrt((|qx|^2 + |qy|^2) / 2) the pixel's RMS
-    side; measured, bench/filtering.py). A Gaussian phase spread s2 averages the sine to
-    sin(phase) exp(-s2 / 2). Without tangents (qx = qy = 0) the footprint fw stands in for
-    both axes. fw (N,) float32: the footprint in pattern units (0 = none); duv_dx, duv_dy
-    (N * 2,) and dpdu, dpdv (N * 3,) float32, flattened; with ``uniform`` they hold one
-    sample's values for all (a bake). r2 and grad2 are not read (the slope of the kept
-    octaves is in R_o)."""
-    lac2 = fm.exp2_coarse(2.0 / max(inv_log_lac, 1e-9))
+    ``filt`` False point-samples (turb (N,): the turbulence at p). Otherwise turb is not
+    read: the turbulence comes as the 4 slot sums of ``fractal_taps`` (slots (N * 4,), codes,
+    spread), slot s's sum the turbulence over one cell of the pixel's split, centred at
+    (u_s, v_s) in units of the pixel's noise-space axes L, S, and the value is the mean over
+    the slots of sin(freq (lin . p + lin[3] + u_s d . L + v_s d . S) + amp slot_s) K: the
+    sine box-filtered over each cell with the phase taken as linear across it (a sinc per
+    axis of the cell: anisotropic), and the turbulence the taps leave out (octave o's share
+    1 - w_o^2 of its variance, w_o its weight) a Gaussian phase spread of variance
+    amp^2 Var|n| spread, which averages the sine by exp(-variance / 2). geo, uniform, mx:
+    as ``fractal_taps.fractal3t``; var_abs: Var|n|."""
     ph, res = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
-    ax, ay = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
-    l2, dd = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64)
-    kk = stack_array(BLOCK, np.float64)
-    args = (freq, amp, inv_log_lac, octaves, var_abs, g2, lac2)
-    per_sample = filt and not uniform
-    k0 = 1.0
-    if filt and uniform:  # one footprint for all samples (a bake): one filter factor
-        # int64, not literal, sample index and count: the per-sample path's specialisation
-        dd[0], ax[0], ay[0], l2[0] = _vein_inputs(np.int64(0), m, lin, fw, duv_dx, duv_dy,
-                                                  dpdu, dpdv)
-        _vein_k(np.int64(1), dd, ax, ay, l2, kk, args)
-        k0 = kk[0]
-    if not per_sample:
-        for j in range(BLOCK):
-            kk[j] = k0
+    dl, ds, kk = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
+        stack_array(BLOCK, np.float64)
+    amp2v = amp * amp * var_abs
     for b0 in range(lo, hi, BLOCK):
         nb = min(BLOCK, hi - b0)
         # gather the strided (N, k) inputs into contiguous stack arrays, then run the
@@ -243,55 +246,35 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, fw, duv_dx, duv_dy, dpdu, dpdv
         for j in range(nb):
             i = b0 + j
             x, y, z = _c(p[i, 0]), _c(p[i, 1]), _c(p[i, 2])
-            ph[j] = freq * (lin[0] * x + lin[1] * y + lin[2] * z + lin[3]) + amp * turb[i]
-        if per_sample:
+            ph[j] = freq * (lin[0] * x + lin[1] * y + lin[2] * z + lin[3])
+        if filt:
+            fields = block_fields(geo, b0, nb, uniform)
+            c_lo, c_hi = codes[b0], codes[b0]
             for j in range(nb):
-                dd[j], ax[j], ay[j], l2[j] = _vein_inputs(b0 + j, m, lin, fw, duv_dx, duv_dy,
-                                                          dpdu, dpdv)
-            _vein_k(nb, dd, ax, ay, l2, kk, args)
-        big = 0
-        for j in range(nb):
-            res[j] = fm.sin(ph[j]) * kk[j]
-            big += not abs(ph[j]) <= fm.SIN_LIMIT
-        # beyond the fast sine's range: libm. Only in blocks that need it: a loop this small
-        # gets if-converted, which would call np.sin (scalar libm) for every sample
-        if big:
+                c_lo, c_hi = min(c_lo, codes[b0 + j]), max(c_hi, codes[b0 + j])
+            # one tap pattern for the block (fractal_taps writes one per block; over the same
+            # chunks, its blocks are these): only its distinct slots
+            nsl = 4 if c_lo != c_hi or c_lo > PAIR else 1 if c_lo == SINGLE else 2
             for j in range(nb):
-                if not abs(ph[j]) <= fm.SIN_LIMIT:
-                    res[j] = np.sin(ph[j]) * kk[j]
+                dl[j], ds[j], kk[j] = _vein_filter(b0 + j, 0 if uniform else j, mx, d, freq,
+                                                   amp2v, fields, codes, spread)
+            big = _slot_sines(b0, nb, nsl, ph, dl, ds, amp, slots, codes, res, False)
+            if big:  # as below, libm only in blocks that need it
+                _slot_sines(b0, nb, nsl, ph, dl, ds, amp, slots, codes, res, True)
+            inv = 1.0 / nsl
+            for j in range(nb):
+                res[j] *= inv * kk[j]
+        else:
+            big = 0
+            for j in range(nb):
+                ph[j] += amp * turb[b0 + j]
+                res[j] = fm.sin(ph[j])
+                big += not abs(ph[j]) <= fm.SIN_LIMIT
+            # beyond the fast sine's range: libm. Only in blocks that need it: a loop this
+            # small gets if-converted, which would call np.sin (scalar libm) for every sample
+            if big:
+                for j in range(nb):
+                    if not abs(ph[j]) <= fm.SIN_LIMIT:
+                        res[j] = np.sin(ph[j])
         for j in range(nb):
             out[b0 + j] = np.float32(min(max(0.5 + 0.5 * res[j], 0.0), 1.0))
-
-
-# R_o's scale (``marble``): |noise| of lattice frequency f box-filtered over a square of side
-# s keeps a regression of 1 / (1 + (f s / TURB_R_B)^2) on its centre value (fit at f s = 1,
-# measured 0.33; within 0.05 of the measured curve for f s in [1/8, 4], bench/filtering.py).
-TURB_R_B = 0.704
-
-
-@njit(forceinline=True, nogil=True, error_model="numpy")
-def _vein_k(nb, dd, ax, ay, l2, kk, args):
-    """kk[j] = the filter factor K of sample j < nb (see ``marble``) from its footprint
-    dd[j] (finite, >= 0), the screen axes' lengths across the veins ax[j], ay[j] and their
-    squared pattern-space lengths summed, l2[j]. Octaves outside, samples inside, so the
-    sample loops vectorise; dd, ax, ay, l2 are overwritten."""
-    freq, amp, inv_log_lac, octaves, var_abs, g2, lac2 = args
-    for j in range(nb):
-        kk[j] = fm.sinc2(0.5 * abs(freq * ax[j]), 0.5 * abs(freq * ay[j]))
-        d = dd[j]
-        ax[j] = fade_top(d, inv_log_lac) if d > 0.0 else 99.0  # na: the turbulence's fade
-        ay[j] = l2[j] * (0.5 / (TURB_R_B * TURB_R_B))  # (f_o s / TURB_R_B)^2 at o = 0
-        dd[j] = 0.0
-    a2 = 1.0
-    for o in range(int(np.ceil(octaves))):
-        fr = min(1.0, octaves - o)
-        c = a2 * fr * fr
-        for j in range(nb):
-            w = aa_weight(ax[j] - o, np.float64)
-            r = 1.0 / (1.0 + min(ay[j], 1e300))
-            dd[j] += c * (1.0 - 2.0 * w * r + w * w)
-            ay[j] *= lac2
-        a2 *= g2
-    for j in range(nb):
-        s2 = amp * amp * var_abs * dd[j]
-        kk[j] *= fm.exp2_coarse(-0.5 / fm._LN2 * min(s2, 1e4))

@@ -14,11 +14,15 @@ Shared conventions
   equals the 3-D one, so the look does not jump.
 * ``seed``: 0 = Ken Perlin's permutation. ``period`` (noise nodes): tile every ``period``
   pattern units (0 = no tiling).
-* ``antialias``: ``auto`` band-limits with the sample footprint -- fractal noise drops and
-  fades octaves above the Nyquist limit of ctx.dp_width * scale (see texgraph.noise); the
-  pattern nodes filter their profiles (texgraph.nodes.pattern_nodes). ``off`` point-samples.
-  With a connected ``p`` the footprint is still the context's (p is assumed to vary like
-  ctx.p at that scale).
+* ``antialias``: ``auto`` band-limits with the sample footprint -- the fractal nodes (perlin,
+  fbm, turbulence, ridged; marble's turbulence) take the pixel's two screen-axis steps
+  through the transform into noise space and evaluate the octaves near the pixel frequency
+  at 2 or 4 taps across it, paid for by the octaves above it that are no longer evaluated
+  (texgraph/kernels/fractal_taps.py, octave_fade.py); wood and domain_warp fade octaves by
+  the isotropic width ctx.dp_width * scale (texgraph.noise's rule); the pattern nodes filter
+  their profiles (texgraph.nodes.pattern_nodes). ``off`` point-samples. With a connected
+  ``p`` the footprint is still the context's (p is assumed to vary like ctx.p at that
+  scale).
 * ``active_if`` (texgraph.core.conditions): perlin's speed needs dims 4d; a fractal node's
   params need octaves > 0 (else the value is 0), gain and feedback octaves > 1 (octave 0 has
   amplitude 1, no feedback). Not marked: lacunarity at octaves <= 1 (octave 0's footprint
@@ -29,11 +33,13 @@ Shared conventions
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
 from texgraph.core.spec import InputSpec, NodeSpec, OutputSpec, ParamSpec, register, when
 from texgraph.kernels import cells as kc
+from texgraph.kernels import fractal_taps as kt
 from texgraph.kernels import gradient_noise as kn
 from texgraph.kernels import pointwise as kpw
 from texgraph.kernels.lowlevel import readonly as ro
@@ -86,30 +92,67 @@ def footprint(ctx, params, extra: float = 1.0) -> np.ndarray:
     return scaled_footprint(ctx, min(footprint_scale(params) * extra, 1e30))
 
 
+class Taps(NamedTuple):
+    """A footprint as the tap kernels (kernels/fractal_taps.py) read it: geo = (dp_width,
+    duv_dx, duv_dy, dpdu, dpdv) as read-only flat float32 arrays plus the footprint's scale
+    (float), and whether they hold one sample for all (a bake); nothing is expanded to N
+    rows and no (N,) footprint is formed (the kernels scale dp_width where they need it)."""
+
+    geo: tuple
+    uniform: bool
+
+
+def tap_footprint(ctx, params, extra: float = 1.0):
+    """``footprint`` for the tap kernels: a ``Taps``, or ``NO_FOOTPRINT`` for antialias
+    off."""
+    if params["antialias"] == "off":
+        return NO_FOOTPRINT
+    uniform = bool(ctx.footprint_uniform)
+    fields = (ctx.dp_width, ctx.duv_dx, ctx.duv_dy, ctx.dpdu, ctx.dpdv)
+    if uniform:
+        fields = tuple(a[:1] for a in fields)
+    flat = tuple(ro(np.ascontiguousarray(a, F32).reshape(-1)) for a in fields)
+    return Taps((*flat, float(min(footprint_scale(params) * extra, 1e30))), uniform)
+
+
+_NO_SLOTS = (np.zeros(0, F32), np.zeros(0, F32), np.zeros(0, np.uint8))  # outputs: writable
+
+
 def fractal(ctx, p, xf, fw, params, mode, octaves, lacunarity=2.0, gain=0.5, offset=1.0,
-            feedback=2.0, period=0) -> np.ndarray:
+            feedback=2.0, period=0, slots=None) -> np.ndarray:
     """(N,) float32 fractal noise of the points p through the affine xf, 3-D or (when the
-    node is animated) 4-D with w = time * speed."""
-    out = np.empty(p.shape[0], F32)
+    node is animated) 4-D with w = time * speed. fw: ``NO_FOOTPRINT`` (point sampling), an
+    isotropic footprint (``footprint``: texgraph.noise's rule) or a ``Taps``
+    (``tap_footprint``: the octaves band-limited by footprint taps, kernels/fractal_taps.py,
+    the screen-axis steps of ctx through xf's linear part). ``slots``: (slots (N * 4,),
+    spread (N,), codes (N,)) for fractal_taps to fill (marble)."""
+    n = p.shape[0]
+    out = np.empty(n, F32)
     tab = kn.tables(params["seed"])
-    common = (ro(fw), tab, float(octaves), float(lacunarity), float(gain), float(offset),
-              float(feedback), int(mode), int(period), np.float32, out)
-    if animated(params):
-        w = np.array([ctx.time * params["speed"]], np.float64)
-        run(kn.fractal4, p.shape[0], ro(p), ro(w), ro(xf), *common)
+    args = (float(octaves), float(lacunarity), float(gain), float(offset), float(feedback),
+            int(mode), int(period), np.float32, out)
+    w = np.array([ctx.time * params["speed"]], np.float64) if animated(params) else None
+    if isinstance(fw, Taps):
+        mx = ro(np.ascontiguousarray(xf[:, :3], F32).reshape(-1))
+        extra = _NO_SLOTS if slots is None else slots
+        if w is None:
+            run(kt.fractal3t, n, ro(p), ro(xf), fw.geo, fw.uniform, mx, tab, *args, *extra)
+        else:
+            run(kt.fractal4t, n, ro(p), ro(w), ro(xf), fw.geo, fw.uniform, mx, tab, *args,
+                *extra)
+    elif w is None:
+        run(kn.fractal3, n, ro(p), ro(xf), ro(fw), tab, *args)
     else:
-        run(kn.fractal3, p.shape[0], ro(p), ro(xf), *common)
+        run(kn.fractal4, n, ro(p), ro(w), ro(xf), ro(fw), tab, *args)
     return out
 
-
-# --- noise nodes -------------------------------------------------------------------------
 
 def _perlin(ctx, inputs, params):
     xf = affine(params)
     if params["dims"] == "2d":
         xf[2] = 0.0
     local = dict(params, speed=params["speed"] if params["dims"] == "4d" else 0.0)
-    v = fractal(ctx, points(ctx, inputs), xf, footprint(ctx, params), local, kn.FBM, 1.0,
+    v = fractal(ctx, points(ctx, inputs), xf, tap_footprint(ctx, params), local, kn.FBM, 1.0,
                 period=params["period"])
     return {"value": v}
 
@@ -130,7 +173,7 @@ register(NodeSpec(
 
 def _fractal_node(mode):
     def fn(ctx, inputs, params):
-        v = fractal(ctx, points(ctx, inputs), affine(params), footprint(ctx, params), params,
+        v = fractal(ctx, points(ctx, inputs), affine(params), tap_footprint(ctx, params), params,
                     mode, params["octaves"], params["lacunarity"], params["gain"],
                     params.get("ridge_offset", 1.0), params.get("feedback", 2.0),
                     params["period"])

@@ -5,8 +5,9 @@ transform, ``speed``, ``seed``, ``antialias``). With ``antialias`` auto: checker
 return the exact mean of the pattern over the footprint box (per-axis widths
 max(|M dp/dx|, |M dp/dy|) from the context's uv differentials and tangents, M the
 transform); gradient and wood box-filter their periodic profile (sawtooth, ring cosine) over
-the footprint; marble box-filters its vein sine over the pixel's two screen axes with the
-phase taken as linear across it, plus the turbulence's phase spread (kernels/pattern.py
+the footprint; marble's turbulence is band-limited by footprint taps (as the fractal nodes,
+kept as 4 sums across the pixel) and each sum's vein sine is box-filtered over its part of
+the pixel, plus a phase spread for what the taps leave out (kernels/pattern.py
 ``marble``). Wood's seed and speed carry no ``active_if``: they act through the distortion
 fBm or the grain (an "or"). Wood and marble cost their octaves per sample.
 """
@@ -27,11 +28,13 @@ from texgraph.nodes.noise_nodes import (
     F32,
     NO_FOOTPRINT,
     P_INPUT,
+    Taps,
     affine,
     animated,
     footprint,
     fractal,
     points,
+    tap_footprint,
     transform_params,
 )
 from texgraph.nodes.params import AA, GAIN, LACUNARITY, OCTAVES, SEED, SPEED, octave_cost
@@ -121,41 +124,29 @@ def _marble(ctx, inputs, params):
     d = d / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
     xf = affine(params)
     lin = np.append(d @ xf[:, :3], d @ xf[:, 3])
-    fw = footprint(ctx, params, MARBLE_CUT)
+    fw = tap_footprint(ctx, params)
+    filt = fw is not NO_FOOTPRINT
+    slots = (np.empty(4 * n if filt else 0, F32), np.empty(n if filt else 0, F32),
+             np.empty(n if filt else 0, np.uint8))
     turb = fractal(ctx, p, xf, fw, params, kn.TURBULENCE, params["octaves"],
-                   params["lacunarity"], params["gain"])
+                   params["lacunarity"], params["gain"], slots=slots if filt else None)
     moving = animated(params)
     var_abs = (kn.SQ_MEAN4 - kn.ABS_MEAN4 ** 2) if moving else (kn.SQ_MEAN3 - kn.ABS_MEAN3 ** 2)
-    lac, gain = float(params["lacunarity"]), float(params["gain"])
-    rows, uniform = _differentials(ctx, fw)
+    taps = fw if filt else _NO_TAPS  # point sampling reads none of it
     out = np.empty(n, F32)
     run(kp.marble, n, ro(p), ro(lin), ro(turb), float(params["frequency"]),
-        float(params["amplitude"]), fw is not NO_FOOTPRINT, *rows, uniform,
-        ro(np.ascontiguousarray(xf[:, :3])), 1.0 / np.log2(lac), float(params["octaves"]),
-        gain * gain, (gain * lac) ** 2, float(var_abs), GRAD2_4 if moving else GRAD2_3, out)
+        float(params["amplitude"]), filt, taps.geo, taps.uniform,
+        ro(np.ascontiguousarray(xf[:, :3], F32).reshape(-1)), ro(d), float(var_abs),
+        *(ro(a) for a in slots),
+        out)
     return {"value": out}
 
 
-def _differentials(ctx, fw):
-    """(fw, duv_dx, duv_dy, dpdu, dpdv) as read-only contiguous flat float32 arrays, and
-    whether they hold one sample for all: a bake's broadcast constants, or antialias off
-    (the kernel reads none of them). Nothing is expanded to N rows then."""
-    fields = (ctx.duv_dx, ctx.duv_dy, ctx.dpdu, ctx.dpdv)
-    uniform = fw is NO_FOOTPRINT or ctx.footprint_uniform  # else footprint gave (N,) values
-    if uniform:
-        fields = tuple(a[:1] for a in fields)
-    return tuple(ro(np.ascontiguousarray(a, F32).reshape(-1)) for a in (fw, *fields)), uniform
-
-
-# Band-limited marble (kernels/pattern.py ``marble``): the vein sine is box-filtered over the
-# pixel with the phase taken as linear across it, plus a Gaussian spread for the turbulence
-# octaves the footprint drops and for the phase slope of the kept ones. E|grad noise|^2 at
-# unit frequency, measured over 1e6 points (3-D; 4-D: the xyz part):
-GRAD2_3, GRAD2_4 = 1.50, 1.45
-# The turbulence inside the sine is cut one octave (lacunarity 2) earlier than the fractal
-# nodes': measured against 256 spp references on planes and spheres (docs/accuracy.md) the
-# filtered phase spread is closer than the octaves between, and it is cheaper.
-MARBLE_CUT = 2.0
+_NO_TAPS = Taps((*(ro(np.zeros(k, F32)) for k in (1, 2, 2, 3, 3)), 0.0), True)
+# Band-limited marble (kernels/pattern.py ``marble``): its turbulence is summed per cell of the
+# footprint split fractal_taps evaluates it on (4 slots), and the vein sine is box-filtered
+# over each cell with the phase taken as linear across it, plus a Gaussian spread for the
+# share of the turbulence the taps leave out.
 
 
 register(NodeSpec(

@@ -1,0 +1,343 @@
+"""Band-limited fractal sums by footprint taps: the nodes' ``antialias: auto``.
+
+``fractal3t`` / ``fractal4t`` are ``gradient_noise.fractal3`` / ``fractal4`` (same octaves,
+shifts, amplitudes, period and modes) with the footprint given as the pixel's two screen-axis
+steps instead of one isotropic width, and octave_fade's tap rule (its section Taps): per block
+of ``BLOCK`` samples, the octaves some sample keeps are computed, each at the 1, 2 or 4 taps
+``octave_fade.allocate`` gives it out of the evaluations the dropped octaves free, less
+``RESERVE`` (what the footprint geometry, the weights and the chains cost, in evaluations:
+measured so that the band-limited sum costs no more than point sampling's ceil(octaves)
+evaluations per sample); its taps' mean is weighted per sample by ``octave_fade.tap_weight``
+and the rest of it replaced by its mean. Samples without a footprint come out as the
+point-sampled sum (all their taps coincide, their weights are 1), though not bit for bit:
+antialias off calls fractal3.
+
+Chains: ridged's feedback is not linear, so once an octave is evaluated at 2 taps the sum runs
+as 2 chains (one per half of the pixel along L), at 4 taps as 4 (one per cell), each fed by
+its own taps and the chains' mean is the value. Turbulence keeps chains too when ``slots`` is
+given (marble, kernels/pattern.py ``marble``): per chain the part of the sum its taps differ
+in, on top of the common sum; slot i (the cells of a 4-tap split, octave_fade.slot_of) is
+written from the chain that covers it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from texgraph.kernels import octave_fade as of
+from texgraph.kernels.gradient_noise import (
+    BLOCK,
+    MAX_OCTAVES,
+    _means,
+    _scratch,
+    load_points,
+    octave_noise,
+)
+from texgraph.kernels.lowlevel import stack_array
+from texgraph.kernels.octave_fade import _FM, FBM, RIDGED, TURBULENCE
+
+RESERVE = 1  # evaluations per sample a block keeps back for the taps' own work (see above)
+_SLOTS = 4 * BLOCK  # 4 values per sample: the chains (stack array sizes must be literals)
+_GAINS = 2 * MAX_OCTAVES
+_VEC = 64  # samples: a multiple of every vector loop's width (LLVM's, times its unroll)
+
+
+@njit(forceinline=True, nogil=True)
+def _f32_of_bits(b):
+    """The float32 (>= 0, finite or +inf) whose bits are b, as a float64."""
+    e, mant = b >> 23, b & 0x7FFFFF
+    if e == 255:
+        return math.inf
+    return math.ldexp(float(mant | 0x800000), e - 150) if e > 0 else math.ldexp(mant, -149)
+
+
+@njit(nogil=True, fastmath=_FM, error_model="numpy")
+def _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F):
+    """a**2, W_C a**2 and W_C b**2 of sample j into la[0..2][j] (``octave_fade.footprint_axes``).
+    Returns (how many octaves some sample keeps (f a < 2**TAP_TOP; all of them without a
+    footprint), the block's largest a**2, log2 of the RMS a and b over every 16th sample
+    with a footprint -- the block's typical footprint -- and whether it has any). Straight
+    loops and integer reductions only (float ones would not vectorise without
+    reassociation; a**2 >= 0 orders as its float32 bits do). The axes themselves are
+    ``_axes``'s, only for blocks that use taps. Compiled apart (one call per block), which
+    keeps the octave loop small enough for LLVM to optimise steadily."""
+    fields = of.block_fields(geo, b0, m, uniform)
+    cf = F(c)
+    if uniform:
+        r = of.footprint_axes(0, mx, fields)
+        for j in range(m):
+            la[0][j], la[1][j], la[2][j] = F(r[6]), cf * F(r[6]), cf * F(r[7])
+    else:
+        for j in range(m):
+            r = of.footprint_axes(j, mx, fields)
+            la[0][j], la[1][j], la[2][j] = F(r[6]), cf * F(r[6]), cf * F(r[7])
+    bits = la[0][:m].view(np.int32)
+    low, high = np.int32(0x7F800000), np.int32(0)  # +inf's bits, 0
+    for j in range(m):
+        low, high = min(low, bits[j]), max(high, bits[j])
+    amin2, amax2 = _f32_of_bits(low), _f32_of_bits(high)
+    ncomp = 99  # a sample without a footprint (a = 0) needs every octave
+    if low > 0:
+        top = (of.TAP_TOP - 0.5 * math.log2(amin2)) / log_lac
+        ncomp = int(math.ceil(min(max(top, -1.0), 99.0)))
+    if uniform:  # one footprint: itself (a sum would round differently with the block size)
+        if low == 0:
+            return ncomp, amax2, 0.0, 0.0, False
+        return ncomp, amax2, 0.5 * math.log2(la[0][0]), 0.5 * math.log2(
+            max(la[2][0] / c, la[0][0] * 1e-12)), True
+    sa, sb, cnt = 0.0, 0.0, 0
+    for j in range(0, m, 16):
+        sa += la[0][j]
+        sb += la[2][j]
+        cnt += 1 if la[0][j] > 0 else 0
+    if cnt == 0:  # none of those has a footprint: every sample
+        for j in range(m):
+            sa += la[0][j]
+            sb += la[2][j]
+            cnt += 1 if la[0][j] > 0 else 0
+    if cnt == 0:
+        return ncomp, amax2, 0.0, 0.0, False
+    sb = max(sb / c, sa * 1e-12)
+    return ncomp, amax2, 0.5 * math.log2(sa / cnt), 0.5 * math.log2(sb / cnt), True
+
+
+@njit(nogil=True, fastmath=_FM, error_model="numpy")
+def _axes(b0, m, uniform, mx, geo, ax, F):
+    """Sample j's noise-space axes L, S (``octave_fade.footprint_axes``) into ax[0..5][j]."""
+    fields = of.block_fields(geo, b0, m, uniform)
+    for j in range(m):
+        r = of.footprint_axes(0 if uniform else j, mx, fields)
+        for k in range(6):
+            ax[k][j] = F(r[k])
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM)
+def _signal(mode, m, off, n):
+    """What the mode sums of a noise value, in place: n, |n| or (offset - |n|)**2."""
+    if mode == TURBULENCE:
+        for j in range(m):
+            n[j] = abs(n[j])
+    elif mode == RIDGED:
+        for j in range(m):
+            n[j] = (off - abs(n[j])) * (off - abs(n[j]))
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM)
+def _add(acc, prev, x, wt, m, kind, mean, amp, fed, fb, ridged, F):
+    """acc += amp g for one chain, g = x weighted by wt towards mean (kind 0: x, 1: by wt,
+    2: mean); ridged: g times the feedback clamp(prev fb, 0, 1) when ``fed``, and prev = g.
+    The loop-invariant choices stay outside the loops, so each loop vectorises."""
+    if kind == 0 and not ridged:
+        for j in range(m):
+            acc[j] += amp * x[j]
+        return
+    if kind != 1:
+        for j in range(m):
+            wt[j] = F(1.0) if kind == 0 else F(0.0)
+    if ridged:
+        for j in range(m):
+            g = wt[j] * x[j] + (F(1.0) - wt[j]) * mean
+            g *= min(max(prev[j] * fb, F(0.0)), F(1.0)) if fed else F(1.0)
+            prev[j] = g
+            acc[j] += amp * g
+    else:
+        for j in range(m):
+            acc[j] += amp * (wt[j] * x[j] + (F(1.0) - wt[j]) * mean)
+
+
+@njit(nogil=True, fastmath=_FM)
+def _tap_octave(bx, by, bz, bw, ax, m, f, o, per, tab, pat, mode, off, ns, n, gs, F, four):
+    """Octave o's signal at the taps of ``pat``: their mean into n, or (ns > 1 chains) each
+    tap's into the chains it feeds (chain c at gs[c BLOCK:]). Compiled apart, not inlined:
+    a second inlined call site of the noise slowed the kernel's whole octave loop by 20-40 %
+    here."""
+    sc = _scratch(F)
+    tx, ty, tz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
+        stack_array(BLOCK, np.float64)
+    tsum = stack_array(BLOCK, F)
+    ntap = of.tap_pattern(pat)[0]
+    for t in range(ntap):
+        u, v = of.tap_offset(pat, t)
+        fu, fv = F(u), F(v)
+        for j in range(m):
+            tx[j] = bx[j] + (fu * ax[0][j] + fv * ax[3][j])
+            ty[j] = by[j] + (fu * ax[1][j] + fv * ax[4][j])
+            tz[j] = bz[j] + (fu * ax[2][j] + fv * ax[5][j])
+        octave_noise(tx, ty, tz, bw, m, f, o, per, tab, sc, F, n, four)
+        _signal(mode, m, off, n)
+        if ns > 1:  # 2 chains: tap t; 4 chains: tap t of 4, or taps 2t, 2t + 1 of a pair
+            for c in range(ns):
+                if (c * ntap) // ns == t:
+                    for j in range(m):
+                        gs[c * BLOCK + j] = n[j]
+        else:
+            for j in range(m):
+                tsum[j] = n[j] if t == 0 else tsum[j] + n[j]
+    if ns == 1:
+        inv = F(1.0 / ntap)
+        for j in range(m):
+            n[j] = tsum[j] * inv
+
+
+@njit(forceinline=True, nogil=True)
+def _widen(a4, p4, acc, prev, m, ns, new, ridged, F):
+    """From ns to new chains (1 -> 2 or 4, 2 -> 4): new chain c continues old chain
+    c ns // new; a first split starts from the single chain (ridged) or from 0 (turbulence
+    keeps the common part in acc)."""
+    for c in range(new - 1, -1, -1):
+        src = (c * ns) // new
+        for j in range(m):
+            if ns == 1:
+                a4[c * BLOCK + j] = acc[j] if ridged else F(0.0)
+                p4[c * BLOCK + j] = prev[j]
+            else:
+                a4[c * BLOCK + j] = a4[src * BLOCK + j]
+                p4[c * BLOCK + j] = p4[src * BLOCK + j]
+
+
+@njit(forceinline=True, nogil=True, fastmath=_FM)
+def _fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
+                  feedback, mode, period, F, out, slots, spread, codes, four):
+    """The body of fractal3t / fractal4t (``four`` literal: see gradient_noise._fractal)."""
+    bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
+        stack_array(BLOCK, np.float64)
+    bw = stack_array(BLOCK, np.float64)
+    sc = _scratch(F)
+    ax = (stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F),
+          stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F))
+    la = (stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F))
+    n, wt = stack_array(BLOCK, F), stack_array(BLOCK, F)
+    acc, prev, sp = stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F)
+    gs, a4, p4 = stack_array(_SLOTS, F), stack_array(_SLOTS, F), stack_array(_SLOTS, F)
+    kk, gains = stack_array(MAX_OCTAVES, np.int64), stack_array(_GAINS, np.float64)
+    octaves = min(max(octaves, 0.0), float(MAX_OCTAVES))
+    nmax = int(np.ceil(octaves))
+    log_lac = max(math.log2(lac), 1e-9)
+    ws = 1 if w.shape[0] > 1 else 0
+    a_mean, r_mean = _means(offset, four)
+    mean = F(0.0) if mode == FBM else F(a_mean) if mode != RIDGED else F(r_mean)
+    c = of.W_C[mode]
+    off, fb = F(offset), F(feedback)
+    ridged, chained = mode == RIDGED, mode == RIDGED or slots.shape[0] > 0
+    for b0 in range(lo, hi, BLOCK):
+        m = min(BLOCK, hi - b0)
+        load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four)
+        ncomp, amax2, lam, lbm, has = _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F)
+        # the octave loops run over whole vectors (zeros past m): a short last block would
+        # otherwise take other code paths (an epilogue loop), whose roundings differ, so a
+        # sample's bits would depend on where its block ends (region bakes must not)
+        mm = min(BLOCK, -(-m // _VEC) * _VEC)
+        for j in range(m, mm):
+            bx[j], by[j], bz[j], bw[j] = 0.0, 0.0, 0.0, 0.0
+            la[0][j], la[1][j], la[2][j] = F(0.0), F(0.0), F(0.0)
+        ncomp = min(ncomp, nmax)
+        pattern = of.SINGLE
+        for o in range(ncomp):
+            kk[o] = 1
+        if has and ncomp > 0 and nmax - ncomp > RESERVE:
+            pattern = of.allocate(kk, gains, ncomp, nmax - ncomp - RESERVE, lam, lbm,
+                                  log_lac, gain, octaves, mode)
+            if pattern != of.SINGLE:
+                _axes(b0, m, uniform, mx, geo, ax, F)
+                for k in range(6):
+                    for j in range(m, mm):
+                        ax[k][j] = F(0.0)
+        for j in range(mm):
+            acc[j] = F(0.0)
+            prev[j] = F(1.0)
+            sp[j] = F(0.0)
+        ns = 1  # chains so far
+        f, amp = 1.0, 1.0
+        for o in range(nmax):
+            ampo = F(amp * min(1.0, octaves - o))
+            # the block's weights: 0 all 1 (W_C (f a)**2 (1 + b**2 / a**2) < W_ONE for every
+            # sample, see tap_weight), 1 per sample, 2 all 0 (octave not computed)
+            kind = 2 if o >= ncomp else 0 if 2.0 * c * amax2 * f * f < of.W_ONE else 1
+            ntap = 1
+            if o < ncomp:
+                per = max(1, int(round(period * f))) if period > 0 else 0
+                pat = pattern if kk[o] == 4 else of.PAIR if kk[o] == 2 else of.SINGLE
+                ntap, na, nb = of.tap_pattern(pat)
+                if ntap == 1:
+                    octave_noise(bx, by, bz, bw, mm, f, o, per, tab, sc, F, n, four)
+                    _signal(mode, mm, off, n)
+                else:
+                    if chained and ns < ntap:
+                        _widen(a4, p4, acc, prev, mm, ns, ntap, ridged, F)
+                        ns = ntap
+                    _tap_octave(bx, by, bz, bw, ax, mm, f, o, per, tab, pat, mode, off,
+                                ns if chained else 1, n, gs, F, four)
+                if kind == 1:
+                    f2, ia, ib = F(f * f), F(f * f / (na * na)), F(f * f / (nb * nb))
+                    if uniform:  # one weight, so no sample's bits depend on its place in
+                        # the block (vector and scalar divisions may round apart)
+                        w0 = of.tap_weight(la[0][0] * f2, la[1][0] * ia, la[2][0] * ib, F)
+                        for j in range(mm):
+                            wt[j] = w0
+                    else:
+                        for j in range(mm):
+                            wt[j] = of.tap_weight(la[0][j] * f2, la[1][j] * ia,
+                                                  la[2][j] * ib, F)
+            # the chains take every octave (ridged) or those at several taps (turbulence,
+            # whose common part goes to acc)
+            if ns > 1 and (ridged or ntap > 1):
+                for ch in range(ns):
+                    k = ch * BLOCK
+                    _add(a4[k:k + BLOCK], p4[k:k + BLOCK], gs[k:k + BLOCK] if ntap > 1 else n,
+                         wt, mm, kind, mean, ampo, o > 0, fb, ridged, F)
+            elif mode != FBM or kind != 2:
+                _add(acc, prev, n, wt, mm, kind, mean, ampo, o > 0, fb, ridged, F)
+            if slots.shape[0] > 0 and kind != 0:
+                for j in range(mm):
+                    sp[j] += ampo * ampo * (F(1.0) - (wt[j] * wt[j] if kind == 1 else F(0.0)))
+            f *= lac
+            amp *= gain
+        want = slots.shape[0] > 0
+        if ns > 1:  # the chains' mean (ridged), or the common part plus it (turbulence)
+            inv = F(1.0 / ns)
+            for j in range(m):
+                s = a4[j]
+                for ch in range(1, ns):
+                    s += a4[ch * BLOCK + j]
+                base = F(0.0) if ridged else acc[j]
+                if want:  # slot i: the chain covering it
+                    for i in range(4):
+                        slots[4 * (b0 + j) + i] = base + a4[((i * ns) // 4) * BLOCK + j]
+                acc[j] = base + s * inv
+        elif want:
+            for j in range(m):
+                for i in range(4):
+                    slots[4 * (b0 + j) + i] = acc[j]
+        for j in range(m):
+            out[b0 + j] = acc[j]
+        if want:
+            for j in range(m):
+                spread[b0 + j] = sp[j]
+                codes[b0 + j] = pattern
+
+
+@njit(cache=True, nogil=True, fastmath=_FM)
+def fractal3t(lo, hi, p, xf, geo, uniform, mx, tab, octaves, lac, gain, offset, feedback,
+              mode, period, F, out, slots, spread, codes):
+    """``gradient_noise.fractal3`` band-limited by footprint taps.
+
+    geo = (fw, duv_dx, duv_dy, dpdu, dpdv): flattened float32 (N,), (N * 2,), (N * 2,),
+    (N * 3,), (N * 3,) context fields, or one sample's (``uniform``: a bake); mx (9,)
+    float32, row-major 3 x 3, maps an object-space step into noise space; fw (noise units)
+    stands in where the tangents are 0 (``octave_fade.footprint_axes``). slots (N * 4,) F,
+    spread (N,) F and codes (N,) uint8 (else all three (0,)): turbulence per slot, its
+    sum_o amplitude_o**2 (1 - weight_o**2) and the block's finest tap pattern.
+    """
+    _fractal_taps(lo, hi, p, xf[0], xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
+                  feedback, mode, period, F, out, slots, spread, codes, False)
+
+
+@njit(cache=True, nogil=True, fastmath=_FM)
+def fractal4t(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, offset, feedback,
+              mode, period, F, out, slots, spread, codes):
+    """``fractal3t`` in 4-D (w as in ``gradient_noise.fractal4``; taps move in xyz only)."""
+    _fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
+                  feedback, mode, period, F, out, slots, spread, codes, True)

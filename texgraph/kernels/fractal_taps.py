@@ -150,24 +150,28 @@ def _add(acc, prev, x, wt, m, kind, mean, amp, fed, fb, ridged, F):
 
 @njit(nogil=True, fastmath=_FM)
 def _tap_octave(bx, by, bz, bw, ax, m, f, o, per, tab, pat, mode, off, ns, n, gs, F, four):
-    """Octave o's signal at the taps of ``pat``: their mean into n, or (ns > 1 chains) each
-    tap's into the chains it feeds (chain c at gs[c BLOCK:]). Compiled apart, not inlined:
-    a second inlined call site of the noise slowed the kernel's whole octave loop by 20-40 %
-    here."""
+    """Octave o's signal at the taps of ``pat``: into n for one tap, else their mean into n
+    or (ns > 1 chains) each tap's into the chains it feeds (chain c at gs[c BLOCK:]). The
+    kernels' only call site of the noise (compiled apart, once per kernel: a second inlined
+    site cost 20-40 % of the octave loop's speed here, and each costs seconds of compile)."""
     sc = _scratch(F)
     tx, ty, tz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
     tsum = stack_array(BLOCK, F)
     ntap = of.tap_pattern(pat)[0]
     for t in range(ntap):
-        u, v = of.tap_offset(pat, t)
-        fu, fv = F(u), F(v)
-        for j in range(m):
-            tx[j] = bx[j] + (fu * ax[0][j] + fv * ax[3][j])
-            ty[j] = by[j] + (fu * ax[1][j] + fv * ax[4][j])
-            tz[j] = bz[j] + (fu * ax[2][j] + fv * ax[5][j])
-        octave_noise(tx, ty, tz, bw, m, f, o, per, tab, sc, F, n, four)
+        if ntap > 1:
+            u, v = of.tap_offset(pat, t)
+            fu, fv = F(u), F(v)
+            for j in range(m):
+                tx[j] = bx[j] + (fu * ax[0][j] + fv * ax[3][j])
+                ty[j] = by[j] + (fu * ax[1][j] + fv * ax[4][j])
+                tz[j] = bz[j] + (fu * ax[2][j] + fv * ax[5][j])
+        octave_noise(tx if ntap > 1 else bx, ty if ntap > 1 else by, tz if ntap > 1 else bz,
+                     bw, m, f, o, per, tab, sc, F, n, four)
         _signal(mode, m, off, n)
+        if ntap == 1:
+            return
         if ns > 1:  # 2 chains: tap t; 4 chains: tap t of 4, or taps 2t, 2t + 1 of a pair
             for c in range(ns):
                 if (c * ntap) // ns == t:
@@ -205,7 +209,6 @@ def _fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, o
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
     bw = stack_array(BLOCK, np.float64)
-    sc = _scratch(F)
     ax = (stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F),
           stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F))
     la = (stack_array(BLOCK, F), stack_array(BLOCK, F), stack_array(BLOCK, F))
@@ -261,15 +264,11 @@ def _fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, o
                 per = max(1, int(round(period * f))) if period > 0 else 0
                 pat = pattern if kk[o] == 4 else of.PAIR if kk[o] == 2 else of.SINGLE
                 ntap, na, nb = of.tap_pattern(pat)
-                if ntap == 1:
-                    octave_noise(bx, by, bz, bw, mm, f, o, per, tab, sc, F, n, four)
-                    _signal(mode, mm, off, n)
-                else:
-                    if chained and ns < ntap:
-                        _widen(a4, p4, acc, prev, mm, ns, ntap, ridged, F)
-                        ns = ntap
-                    _tap_octave(bx, by, bz, bw, ax, mm, f, o, per, tab, pat, mode, off,
-                                ns if chained else 1, n, gs, F, four)
+                if chained and ns < ntap:
+                    _widen(a4, p4, acc, prev, mm, ns, ntap, ridged, F)
+                    ns = ntap
+                _tap_octave(bx, by, bz, bw, ax, mm, f, o, per, tab, pat, mode, off,
+                            ns if chained else 1, n, gs, F, four)
                 if kind == 1:
                     f2, ia, ib = F(f * f), F(f * f / (na * na)), F(f * f / (nb * nb))
                     if uniform:  # one weight, so no sample's bits depend on its place in

@@ -41,6 +41,8 @@ sys.path.insert(0, str(ROOT))
 
 from fastapi.testclient import TestClient  # noqa: E402
 
+LOOPBACK = "http://127.0.0.1"  # a Host the service accepts (server/access.py)
+
 from server import Settings, create_app  # noqa: E402
 from server.coarse import upsample as upsample_grid  # noqa: E402
 from texgraph.core.spec import REGISTRY  # noqa: E402
@@ -110,7 +112,7 @@ def main() -> None:
               [(n, json.loads((ROOT / "examples" / f"{n}.json").read_text()))
                for n in ("marble", "stone")] + [("stress", STRESS)])
     rows = []
-    with TestClient(create_app(Settings(warmup=False, timeout_s=900))) as c:
+    with TestClient(base_url=LOOPBACK, app=create_app(Settings(warmup=False, timeout_s=900))) as c:
         for name, graph in graphs:
             for k in range(2):  # compile / load kernels and build the geometry passes
                 timed(c, reseeded(graph, -10 - k))

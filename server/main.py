@@ -21,6 +21,7 @@ import texgraph
 from texgraph import plugins
 
 from . import errors
+from .access import AccessControl, is_loopback, split_host
 from .meshes import MeshStore
 from .openapi import openapi_builder
 from .routers import bake, examples, export, health, meshes, nodes, render
@@ -65,6 +66,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.service = svc
     app.state.meshes = MeshStore(settings)  # uploaded meshes (POST /api/meshes)
     errors.install(app)
+    app.add_middleware(AccessControl, settings=settings)
     for module in (nodes, examples, bake, render, export, meshes, health):
         app.include_router(module.router)
     app.openapi = openapi_builder(app)  # type: ignore[method-assign]
@@ -89,19 +91,37 @@ def _url(host: str, port: int) -> str:
 
 
 def serve(host: str = "127.0.0.1", port: int = 8000, textures: str | None = None,
-          **overrides: Any) -> int:
-    """Run the service with uvicorn until interrupted; returns an exit status."""
+          token: str | None = None, no_auth: bool = False, **overrides: Any) -> int:
+    """Run the service with uvicorn until interrupted; returns an exit status.
+
+    Bound to loopback it checks Host and Origin and needs no token (unless one is given);
+    bound beyond (``0.0.0.0``, a LAN address) it needs a token -- ``token``, else
+    ``$TEXGRAPH_TOKEN``, else one generated here and printed in the URL -- unless
+    ``no_auth``, which prints a warning."""
+    import secrets
+
     import uvicorn
 
+    loopback = is_loopback(split_host(host)[0])
     try:
-        settings = Settings.from_env(textures=textures, **overrides)
+        token = token or Settings.from_env().token
+        if not loopback and not token and not no_auth:
+            token = secrets.token_urlsafe(24)
+        settings = Settings.from_env(textures=textures, check_host=overrides.pop(
+            "check_host", loopback), token=None if no_auth else token, **overrides)
+        if no_auth:  # also without $TEXGRAPH_TOKEN's
+            settings = settings.model_copy(update={"token": None})
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     logging.basicConfig(level=logging.INFO, format="%(levelname)s:     %(name)s: %(message)s")
     app = create_app(settings)
-    url = _url(host, port)
-    print(f"texgraph editor: {url}   (API docs: {url}docs)", flush=True)
+    url = _url("127.0.0.1" if host in ("0.0.0.0", "::") else host, port)
+    login = f"?token={settings.token}" if settings.token else ""
+    print(f"texgraph editor: {url}{login}   (API docs: {url}docs)", flush=True)
+    if no_auth and not loopback:
+        print(f"warning: --no-auth on {host}: anyone who can reach this port can use the "
+              "service", file=sys.stderr, flush=True)
     if settings.textures:
         print(f"textures from {settings.textures}", flush=True)
     for line in plugins.lines():  # loaded, failed (reported, not fatal) or disabled

@@ -58,6 +58,26 @@ class Settings(BaseModel):
                                 description="bakes/renders running at once (default: cores)")
     max_queue: int = Field(16, ge=0, description="bakes/renders waiting for a worker")
     warmup: bool = Field(True, description="compile the kernels in the background at start")
+    check_host: bool = Field(True, description="refuse requests whose Host is not a loopback "
+                             "name/address or in allow_hosts (DNS rebinding; texgraph serve "
+                             "turns it off when bound beyond loopback, where the token "
+                             "protects)")
+    allow_hosts: tuple[str, ...] = Field((), description="more Host names to accept "
+                                         "(comma-separated in the environment)")
+    allow_origins: tuple[str, ...] = Field((), description="other origins (scheme://host"
+                                           "[:port]) that may POST/PUT/DELETE and get CORS "
+                                           "headers (comma-separated in the environment)")
+    token: str | None = Field(None, min_length=8, repr=False,
+                              description="every request must carry it (Authorization: "
+                                          "Bearer, X-Texgraph-Token, cookie or ?token=); "
+                                          "None: no token")
+
+    @field_validator("allow_hosts", "allow_origins", mode="before")
+    @classmethod
+    def _comma_list(cls, v):
+        if isinstance(v, str):
+            return tuple(x.strip() for x in v.split(",") if x.strip())
+        return v
 
     @field_validator("textures", mode="after")
     @classmethod

@@ -40,3 +40,7 @@ def node_params(node, check=False, **over):
     if check:
         return {name: check_param(spec.param(name), v) for name, v in out.items()}
     return out
+
+# The base URL of in-process test clients: a Host the service accepts (server/access.py
+# refuses others, e.g. TestClient's default "testserver", as DNS rebinding).
+LOOPBACK = "http://127.0.0.1"

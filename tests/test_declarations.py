@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 
 import texgraph
@@ -130,7 +131,8 @@ def test_the_scan_sees_the_old_leaks(tmp_path):
 @pytest.fixture(scope="module")
 def described(tmp_path_factory) -> dict[str, dict]:
     ex = tmp_path_factory.mktemp("examples")
-    with TestClient(create_app(Settings(examples_dir=ex, warmup=False))) as c:
+    with TestClient(base_url=LOOPBACK,
+                    app=create_app(Settings(examples_dir=ex, warmup=False))) as c:
         return {n["type"]: n for n in c.get("/api/nodes").json()["nodes"]}
 
 
@@ -303,7 +305,8 @@ def decl_client(tmp_path):
     name = _temp(_decl_node("_test_service"))
     settings = Settings(examples_dir=tmp_path, warmup=False, max_octaves=8, max_work=10**5)
     try:
-        with TestClient(create_app(settings), raise_server_exceptions=False) as c:
+        with TestClient(base_url=LOOPBACK,
+                        app=create_app(settings), raise_server_exceptions=False) as c:
             yield c, name
     finally:
         del REGISTRY[name]

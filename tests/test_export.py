@@ -143,11 +143,12 @@ def test_cli_export_textures_json_summary(tmp_path, capsys):
 
 
 def test_api_export_zip_and_refusals():
+    from conftest import LOOPBACK
     from fastapi.testclient import TestClient
 
     from server import Settings, create_app
 
-    client = TestClient(create_app(Settings(warmup=False)))
+    client = TestClient(base_url=LOOPBACK, app=create_app(Settings(warmup=False)))
     g = json.loads(open("examples/marble.json").read())
     r = client.post("/api/export", json={"graph": g, "format": "textures", "size": 16})
     assert r.status_code == 200 and r.headers["content-type"] == "application/zip"

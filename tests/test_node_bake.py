@@ -15,6 +15,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 from PIL import Image
 
@@ -94,7 +95,8 @@ def test_bad_layout_is_named(ui, field):
 
 @pytest.fixture(scope="module")
 def client():
-    with TestClient(create_app(Settings(warmup=False)), raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK,
+                    app=create_app(Settings(warmup=False)), raise_server_exceptions=False) as c:
         yield c
 
 
@@ -132,7 +134,7 @@ def test_service_refuses_bad_node_requests_naming_node(client, body, text):
 
 
 def test_node_bakes_are_limited_like_channel_bakes():
-    with TestClient(create_app(Settings(warmup=False, max_work=1000)),
+    with TestClient(base_url=LOOPBACK, app=create_app(Settings(warmup=False, max_work=1000)),
                     raise_server_exceptions=False) as c:
         r = c.post("/api/bake", json={"graph": GRAPH, "width": 64, "height": 64, "node": "n"})
         assert r.status_code == 422 and r.json()["problems"][0]["field"] == "work"

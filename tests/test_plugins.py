@@ -35,6 +35,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 
 import texgraph
@@ -386,7 +387,8 @@ def test_the_warm_up_covers_the_plugin_node(loaded):
 def client(loaded, tmp_path_factory):
     settings = Settings(examples_dir=tmp_path_factory.mktemp("examples"), warmup=False,
                         max_octaves=8, max_work=20_000)
-    with TestClient(create_app(settings), raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK,
+                    app=create_app(settings), raise_server_exceptions=False) as c:
         yield c
 
 
@@ -446,7 +448,8 @@ def test_a_limit_that_is_no_setting_withdraws_the_plugin_not_the_service(loaded,
                                                                            tmp_path):
     with installed(sites["unlimited"]):
         assert plugins.origin("unlimited_node") == "unlimited"
-        with TestClient(create_app(Settings(examples_dir=tmp_path, warmup=False))) as c:
+        with TestClient(base_url=LOOPBACK,
+                        app=create_app(Settings(examples_dir=tmp_path, warmup=False))) as c:
             types = {n["type"] for n in c.get("/api/nodes").json()["nodes"]}
             failed = {p["name"]: p for p in c.get("/api/health").json()["plugins"]["failed"]}
             ok = c.post("/api/bake", json={"graph": graph(), "width": 4, "height": 4})

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -89,7 +90,7 @@ def test_kernel_exception_fails_only_that_request(tmp_path, exploding_marble, ex
         good_graphs.append(g)
     bad = example("marble")
     bad["nodes"]["veins"]["params"]["seed"] = BOMB_SEED
-    with TestClient(app, raise_server_exceptions=False) as client:
+    with TestClient(base_url=LOOPBACK, app=app, raise_server_exceptions=False) as client:
         def post(graph, endpoint):
             return client.post(endpoint, json={"graph": graph, "width": 24, "height": 24})
 
@@ -238,7 +239,7 @@ def test_concurrent_edits_through_the_service(tmp_path):
     graphs = [edited("marble", "veins", "frequency", v) for v in values]
     truth = [api.bake(g, SIDE, SIDE, channels=["diffuse"], engine=Engine(cache_bytes=0))
              ["diffuse"] for g in graphs]
-    with TestClient(app, raise_server_exceptions=False) as client:
+    with TestClient(base_url=LOOPBACK, app=app, raise_server_exceptions=False) as client:
         def one(i):
             r = client.post("/api/bake", json={"graph": graphs[i], "width": SIDE,
                                                "height": SIDE, "channels": ["diffuse"],
@@ -398,7 +399,7 @@ def test_evaluation_never_modifies_the_graph_file(tmp_path):
         subprocess.run([sys.executable, "-m", "texgraph.cli", *cmd], env=ENV, check=True,
                        capture_output=True, timeout=120)
     app = create_app(Settings(warmup=True, examples_dir=examples))
-    with TestClient(app, raise_server_exceptions=False) as client:
+    with TestClient(base_url=LOOPBACK, app=app, raise_server_exceptions=False) as client:
         app.state.service.warmup.done.wait(60)
         for name in ("marble", "bricks"):
             g = client.get(f"/api/examples/{name}").json()

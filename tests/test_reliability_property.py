@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -202,7 +203,7 @@ LIMITS = dict(warmup=False, max_side=64, max_pixels=64 * 64, max_nodes=32, max_d
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     examples = tmp_path_factory.mktemp("examples")
-    with TestClient(create_app(Settings(examples_dir=examples, **LIMITS)),
+    with TestClient(base_url=LOOPBACK, app=create_app(Settings(examples_dir=examples, **LIMITS)),
                     raise_server_exceptions=False) as c:
         yield c
 
@@ -506,7 +507,7 @@ def corpus_client(tmp_path_factory, textures):
         return run(fn, *args, **kw)
 
     svc.pool.run = counting_run  # type: ignore[method-assign]
-    with TestClient(app, raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK, app=app, raise_server_exceptions=False) as c:
         yield c, calls
 
 

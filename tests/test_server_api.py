@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 from PIL import Image
 
@@ -57,7 +58,8 @@ def settings(tmp_path, **kw) -> Settings:
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("svc")
-    with TestClient(create_app(settings(tmp)), raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK,
+                    app=create_app(settings(tmp)), raise_server_exceptions=False) as c:
         yield c
 
 
@@ -152,7 +154,7 @@ def test_shipped_examples_served_valid_and_bake():
     import jsonschema
 
     files = sorted(p.stem for p in data_dir("examples").glob("*.json"))
-    with TestClient(create_app(Settings(warmup=False))) as c:
+    with TestClient(base_url=LOOPBACK, app=create_app(Settings(warmup=False))) as c:
         listed = [e["name"] for e in c.get("/api/examples").json()["examples"]]
         assert listed == files
         validator = jsonschema.Draft202012Validator(c.get("/api/schema").json())
@@ -174,7 +176,7 @@ def test_warmup_runs_in_the_background(tmp_path, monkeypatch):
         self.done.set()
 
     monkeypatch.setattr(work.Warmup, "_run", slow_run)
-    with TestClient(create_app(settings(tmp_path, warmup=True))) as c:
+    with TestClient(base_url=LOOPBACK, app=create_app(settings(tmp_path, warmup=True))) as c:
         assert c.get("/api/health").json()["warm"] is False  # started, not waited for
         assert c.post("/api/bake", json={"graph": RAMP, "width": 4, "height": 4}
                       ).status_code == 200
@@ -352,7 +354,7 @@ def test_web_serves_the_canvas_library_and_health_reports_it(client, tmp_path):
     r = client.get("/node_modules/@comfyorg/litegraph/dist/litegraph.es.js")
     assert r.status_code == 200 and "javascript" in r.headers["content-type"]
     (tmp_path / "index.html").write_text("<html></html>")
-    with TestClient(create_app(settings(tmp_path, web_dir=tmp_path))) as c:
+    with TestClient(base_url=LOOPBACK, app=create_app(settings(tmp_path, web_dir=tmp_path))) as c:
         editor = c.get("/api/health").json()["editor"]
     assert editor["installed"] is False and "make run" in editor["message"]
     assert editor["canvas_library"] == "@comfyorg/litegraph"
@@ -496,7 +498,7 @@ def test_embedded_image_limits(client):
 
 def test_texture_folder_names(tmp_path, textures):
     app = create_app(settings(tmp_path, textures=textures))
-    with TestClient(app, raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK, app=app, raise_server_exceptions=False) as c:
         def bake(source):
             return c.post("/api/bake", json={"graph": image_graph(source), "width": 4,
                                              "height": 4, "format": "npy",
@@ -592,7 +594,7 @@ def test_work_budget(client, tmp_path):
     ok = client.post("/api/bake", json={"graph": g, "width": 64, "height": 64})
     assert ok.status_code == 200
     tiny = create_app(settings(tmp_path, max_work=64 * 64 * 8))  # 9 nodes needed
-    with TestClient(tiny, raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK, app=tiny, raise_server_exceptions=False) as c:
         r = c.post("/api/bake", json={"graph": g, "width": 64, "height": 64})
         assert r.status_code == 422
         (p,) = problems(r)
@@ -611,7 +613,7 @@ def test_time_budget_504_and_busy_503(tmp_path, monkeypatch):
 
     monkeypatch.setattr(api, "bake", slow_bake)
     app = create_app(settings(tmp_path, timeout_s=0.3, max_concurrent=1, max_queue=0))
-    with TestClient(app, raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK, app=app, raise_server_exceptions=False) as c:
         req = {"graph": RAMP, "width": 8, "height": 8}
         t0 = time.perf_counter()
         r = c.post("/api/bake", json=req)
@@ -658,7 +660,7 @@ def test_memory_estimate_refuses_wide_graphs_before_work():
         {"input": f"c{k}.color", "mode": "add", "opacity": 0.01} for k in range(40)]}}
     body = {"graph": {"texgraph": 1, "nodes": nodes, "outputs": {"diffuse": "sum"}},
             "width": 512, "height": 512, "format": "json"}
-    with TestClient(app) as client:
+    with TestClient(base_url=LOOPBACK, app=app) as client:
         r = client.post("/api/bake", json=body)
         assert r.status_code == 422
         problem = r.json()["problems"][0]

@@ -21,6 +21,7 @@ import threading
 import numpy as np
 import pytest
 import trimesh
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 from PIL import Image
 
@@ -84,7 +85,7 @@ def textures(tmp_path_factory):
 @pytest.fixture(scope="module")
 def client(tmp_path_factory, textures):
     tmp = tmp_path_factory.mktemp("svc")
-    with TestClient(create_app(settings(tmp, textures=textures)),
+    with TestClient(base_url=LOOPBACK, app=create_app(settings(tmp, textures=textures)),
                     raise_server_exceptions=False) as c:
         yield c
 
@@ -92,7 +93,7 @@ def client(tmp_path_factory, textures):
 @pytest.fixture(scope="module")
 def bare(tmp_path_factory):
     """A service without a texture folder."""
-    with TestClient(create_app(settings(tmp_path_factory.mktemp("bare"))),
+    with TestClient(base_url=LOOPBACK, app=create_app(settings(tmp_path_factory.mktemp("bare"))),
                     raise_server_exceptions=False) as c:
         yield c
 
@@ -252,12 +253,13 @@ def test_limits_are_413_naming_them(client):
 
 def test_the_store_is_an_lru_bounded_in_bytes(tmp_path):
     one = box_obj(0.4)
-    with TestClient(create_app(settings(tmp_path)), raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK,
+                    app=create_app(settings(tmp_path)), raise_server_exceptions=False) as c:
         first = upload(c, one, format="obj").json()
         store = c.app.state.meshes
         entry = store._items[first["id"].removeprefix("sha256:")].nbytes
     limited = settings(tmp_path, mesh_store_bytes=int(entry * 1.5))
-    with TestClient(create_app(limited), raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK, app=create_app(limited), raise_server_exceptions=False) as c:
         a, b = box_obj(0.4), box_obj(0.45)
         assert upload(c, a, format="obj").status_code == 200
         assert upload(c, b, format="obj").status_code == 200
@@ -268,7 +270,7 @@ def test_the_store_is_an_lru_bounded_in_bytes(tmp_path):
         assert again["id"] == sha(a) and again["cached"] is False
         assert render(c, {"type": "mesh", "source": sha(a)}).status_code == 200
     tiny = settings(tmp_path, mesh_store_bytes=100)
-    with TestClient(create_app(tiny), raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK, app=create_app(tiny), raise_server_exceptions=False) as c:
         assert "mesh_store_bytes" in problem(upload(c, one, format="obj"), 413, "body")["message"]
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 from PIL import Image
 
@@ -36,7 +37,8 @@ BRICKS = json.loads((ROOT / "examples" / "bricks.json").read_text())
 
 @pytest.fixture(scope="module")
 def client():
-    with TestClient(create_app(Settings(warmup=False)), raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK,
+                    app=create_app(Settings(warmup=False)), raise_server_exceptions=False) as c:
         yield c
 
 
@@ -208,10 +210,11 @@ def test_coarse_pass_evaluates_fewer_points(client):
 
 
 def test_coarse_pass_is_limited_by_its_own_size(tmp_path):
-    with TestClient(create_app(Settings(warmup=False)), raise_server_exceptions=False) as c:
+    with TestClient(base_url=LOOPBACK,
+                    app=create_app(Settings(warmup=False)), raise_server_exceptions=False) as c:
         est = c.post("/api/render", json={"graph": STONE, "width": 256, "height": 256,
                                           "format": "json"}).json()["stats"]["work_estimate"]
-    with TestClient(create_app(Settings(warmup=False, max_work=est // 2)),
+    with TestClient(base_url=LOOPBACK, app=create_app(Settings(warmup=False, max_work=est // 2)),
                     raise_server_exceptions=False) as c:
         r = c.post("/api/render", json={"graph": STONE, "width": 256, "height": 256})
         assert r.status_code == 422 and r.json()["problems"][0]["field"] == "work"

@@ -32,7 +32,9 @@ from server import Settings, create_app
 LIMITS = dict(warmup=False, max_side=16, max_pixels=16 * 16, max_nodes=24, max_depth=16,
               max_octaves=8, max_image_bytes=64 << 10, max_image_pixels=256 * 256,
               max_work=16 * 16 * 400, timeout_s=20.0, max_body_bytes=256 << 10)
-app = create_app(Settings(**LIMITS))
+# schemathesis's in-process client sends Host "testserver", which the service refuses by
+# default as a non-loopback name (server/access.py): allowed here explicitly
+app = create_app(Settings(**LIMITS, allow_hosts=("testserver",)))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
 schema.config.phases.coverage.generation.update(modes=["positive"])
 

@@ -19,6 +19,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import LOOPBACK
 from fastapi.testclient import TestClient
 
 from server.main import create_app
@@ -52,7 +53,7 @@ def test_web_units(tmp_path):
     files = sorted(JS_TESTS.glob("*.test.mjs"))
     assert files, f"no *.test.mjs in {JS_TESTS}"
 
-    answer = TestClient(create_app()).get("/api/nodes")
+    answer = TestClient(base_url=LOOPBACK, app=create_app()).get("/api/nodes")
     assert answer.status_code == 200, answer.text
     registry = tmp_path / "registry.json"
     registry.write_text(json.dumps(answer.json()), encoding="utf-8")

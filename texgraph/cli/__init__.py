@@ -223,7 +223,13 @@ def cmd_warmup(args, out: Output) -> int:
 def cmd_serve(args, out: Output) -> int:
     from server.main import serve
 
-    return serve(host=args.host, port=args.port, textures=args.textures)
+    extra = {}
+    if args.allow_host:
+        extra["allow_hosts"] = tuple(args.allow_host)
+    if args.allow_origin:
+        extra["allow_origins"] = tuple(args.allow_origin)
+    return serve(host=args.host, port=args.port, textures=args.textures, token=args.token,
+                 no_auth=args.no_auth, **extra)
 
 
 def _version() -> str:
@@ -321,6 +327,15 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--host", default="127.0.0.1")
     sv.add_argument("--port", type=int, default=8000)
     sv.add_argument("--textures", help="folder of textures graphs may name")
+    sv.add_argument("--token", help="the token every request must carry (default: "
+                    "$TEXGRAPH_TOKEN; generated and printed when bound beyond loopback)")
+    sv.add_argument("--no-auth", action="store_true",
+                    help="no token even beyond loopback (prints a warning)")
+    sv.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                    help="also accept this Host name (repeatable)")
+    sv.add_argument("--allow-origin", action="append", default=[], metavar="ORIGIN",
+                    help="also accept POST/PUT/DELETE from, and send CORS headers to, this "
+                         "origin, e.g. http://localhost:5173 (repeatable)")
     sv.set_defaults(fn=cmd_serve)
     return ap
 

@@ -17,7 +17,9 @@ If DURATION ends before 5,000 answers, the run continues until there are 5,000 (
 ``--max-seconds``), so the memory criterion (RSS after 5,000 within 100 MB of RSS after 500)
 is always checked. The peer is the same request made in-process (texgraph.api, one thread,
 same cache size, including the PNG / JSON encoding), median of >= 5 runs of each example;
-``ratio`` = service p50 / in-process median.
+``ratio`` = service p50 / in-process median. ``--exporter`` adds a 17th client exporting a
+1024^2 texture set of stone without pause (POST /api/export): compare the others' latency
+with a run without it (per-client fairness, server/work.py).
 
 ``--workers 2 --kill-worker`` runs ``uvicorn --workers 2`` instead, SIGKILLs one worker
 halfway through, and has the clients retry on connection errors and 503 (and open a new
@@ -29,6 +31,7 @@ and until that worker held a client connection.
     python bench/load.py                              # 16 clients, 60 s (the issue's run)
     python bench/load.py --clients 4 --duration 5     # a quick run (still 5,000 requests)
     python bench/load.py --workers 2 --kill-worker    # the worker-kill run
+    python bench/load.py --exporter                   # 16 clients plus one exporting
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ from server.process import ServerProcess  # noqa: E402
 RSS_EARLY, RSS_LATE = 500, 5000
 RSS_BOUND_MB = 100
 MAX_REQUESTS_PER_CLIENT = 50_000  # the loops are bounded in count as well as in time
+EXPORT_SIZE = 1024
 
 
 # -- the request mix ----------------------------------------------------------------------
@@ -102,8 +106,10 @@ def start_server(workers: int, cache_bytes: int, log: Path) -> ServerProcess:
 # -- the load --------------------------------------------------------------------------------
 class Load:
     def __init__(self, server: ServerProcess, mix: Mix, clients: int, duration: float,
-                 max_seconds: float, retry: bool):
+                 max_seconds: float, retry: bool, exporter: bool = False):
         self.server, self.mix = server, mix
+        self.exporter = exporter
+        self.exports: list[float] = []  # the exporter's answers, seconds (not in records)
         self.clients, self.duration, self.max_seconds = clients, duration, max_seconds
         self.retry = retry
         self.lock = threading.Lock()
@@ -165,6 +171,27 @@ class Load:
         finally:
             client.close()
 
+    def _export(self) -> None:
+        """One more client, on its own connection: a 1024^2 texture-set export of stone,
+        again and again (server/work.py's turn-taking keeps it to its share)."""
+        body = json.dumps({"graph": self.mix.graphs["stone"], "format": "textures",
+                           "size": EXPORT_SIZE}).encode()
+        with httpx.Client(base_url=self.server.url, timeout=300) as client:
+            while not self.done.is_set():
+                t0 = time.perf_counter()
+                try:
+                    r = client.post("/api/export", content=body,
+                                    headers={"content-type": "application/json"})
+                except httpx.TransportError as e:
+                    with self.lock:
+                        self.errors.append(f"/api/export: {type(e).__name__}: {e}")
+                    return
+                with self.lock:
+                    if r.status_code == 200:
+                        self.exports.append(time.perf_counter() - t0)
+                    else:
+                        self.errors.append(f"/api/export {r.status_code}: {r.text[:200]}")
+
     def _sample_rss(self) -> None:
         while not self.done.is_set():
             self.peak_rss = max(self.peak_rss, self.server.rss())
@@ -172,6 +199,8 @@ class Load:
 
     def run(self, on_half=None) -> float:
         threads = [threading.Thread(target=self._client) for _ in range(self.clients)]
+        if self.exporter:
+            threads.append(threading.Thread(target=self._export))
         sampler = threading.Thread(target=self._sample_rss, daemon=True)
         self.t0 = time.perf_counter()
         sampler.start()
@@ -240,6 +269,9 @@ def main(argv=None) -> int:
     ap.add_argument("--kill-worker", action="store_true",
                     help="SIGKILL one worker halfway through (needs --workers >= 2)")
     ap.add_argument("--no-peer", action="store_true", help="skip the in-process peer")
+    ap.add_argument("--exporter", action="store_true",
+                    help="one more client exporting a 1024^2 texture set continuously (its "
+                         "answers are reported apart, not in the latency table)")
     args = ap.parse_args(argv)
     if args.kill_worker and args.workers < 2:
         ap.error("--kill-worker needs --workers 2 or more")
@@ -255,7 +287,7 @@ def main(argv=None) -> int:
                 time.sleep(0.1)
         mix = Mix()
         load = Load(server, mix, args.clients, args.duration, args.max_seconds,
-                    retry=args.kill_worker)
+                    retry=args.kill_worker, exporter=args.exporter)
 
         def kill_one():
             before = {w.pid for w in server.workers()}
@@ -305,6 +337,10 @@ def main(argv=None) -> int:
         ratio = f"{pct(sel, 50) / direct:6.2f}" if direct else f"{'-':>6}"
         print(f"{kind:<8} {len(sel):>8} {pct(sel, 50) * 1e3:8.1f} {pct(sel, 95) * 1e3:8.1f} "
               f"{pct(sel, 99) * 1e3:8.1f} {d} {ratio}")
+    if args.exporter:
+        ex = load.exports
+        print(f"exporter: {len(ex)} exports of {EXPORT_SIZE}^2 texture sets, p50 "
+              f"{pct(ex, 50) if ex else float('nan'):.2f} s (one more client, not above)")
     rate = windows_rate([t for t, _, _ in records], load.t0, seconds)
     print(f"throughput: {rate:.1f} req/s (median of {WINDOWS} windows), "
           f"{len(records) / seconds:.1f} req/s overall; errors: {len(load.errors)}")

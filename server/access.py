@@ -30,6 +30,7 @@ from http.cookies import SimpleCookie
 from urllib.parse import parse_qs
 
 from .encode import dumps
+from .work import CLIENT
 
 COOKIE = "texgraph_token"
 STATE_CHANGING = frozenset({"POST", "PUT", "PATCH", "DELETE"})
@@ -61,6 +62,16 @@ def is_loopback(name: str) -> bool:
         return False
 
 
+def client_key(scope) -> str:
+    """Who takes a turn in work.WorkPool: the remote address, or for loopback peers (one
+    machine's tabs and tools, all one user) the connection, address and port."""
+    client = scope.get("client")
+    if not client:
+        return ""
+    host, port = client[0], client[1] if len(client) > 1 else 0
+    return f"{host}:{port}" if is_loopback(str(host)) else str(host)
+
+
 def _headers(scope) -> dict[str, str]:
     out: dict[str, str] = {}
     for k, v in scope.get("headers", ()):
@@ -81,6 +92,7 @@ class AccessControl:
     async def __call__(self, scope, receive, send):
         if scope["type"] not in ("http", "websocket"):
             return await self.app(scope, receive, send)
+        CLIENT.set(client_key(scope))  # work.WorkPool's turn-taking
         h = _headers(scope)
         method = scope.get("method", "GET").upper()
         origin = h.get("origin", "").rstrip("/").lower()

@@ -33,7 +33,8 @@ class Service:
         check_declared_limits(settings)  # every limit a param declares is a setting
         self.settings = settings
         self.engine = Engine(cache_bytes=settings.cache_bytes)
-        self.pool = WorkPool(settings.max_concurrent, settings.max_queue, settings.timeout_s)
+        self.pool = WorkPool(settings.max_concurrent, settings.max_queue, settings.timeout_s,
+                             settings.max_per_client)
         self.warmup = Warmup()
 
     # -- examples ----------------------------------------------------------------------

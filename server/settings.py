@@ -57,6 +57,9 @@ class Settings(BaseModel):
     max_concurrent: int = Field(default_factory=threads, ge=1,
                                 description="bakes/renders running at once (default: cores)")
     max_queue: int = Field(16, ge=0, description="bakes/renders waiting for a worker")
+    max_per_client: int | None = Field(None, ge=1, description="bakes/renders one client "
+                                       "(address) runs at once; clients take turns for the "
+                                       "workers (default: max_concurrent - 1, at least 1)")
     warmup: bool = Field(True, description="compile the kernels in the background at start")
     check_host: bool = Field(True, description="refuse requests whose Host is not a loopback "
                              "name/address or in allow_hosts (DNS rebinding; texgraph serve "
@@ -100,8 +103,10 @@ class Settings(BaseModel):
         keys = ("max_body_bytes", "max_side", "max_pixels", "max_nodes", "max_depth",
                 "max_octaves", "max_image_bytes", "max_image_pixels", "max_mesh_bytes",
                 "max_mesh_triangles", "mesh_store_bytes", "max_work", "max_memory", "timeout_s",
-                "max_concurrent", "max_queue")
-        return {k: getattr(self, k) for k in keys}
+                "max_concurrent", "max_queue", "max_per_client")
+        out = {k: getattr(self, k) for k in keys}
+        out["max_per_client"] = self.max_per_client or max(1, self.max_concurrent - 1)
+        return out
 
     @classmethod
     def from_env(cls, environ: dict[str, str] | None = None, **overrides: Any) -> Settings:

@@ -1,20 +1,23 @@
-"""Bounded execution of bakes and renders, with a time budget.
+"""Bounded, fair execution of bakes and renders, with a time budget.
 
-``WorkPool`` runs at most ``max_concurrent`` jobs at once (its worker threads are the
-semaphore) and accepts at most ``max_queue`` more waiting; beyond that a request is refused
-at once with 503. A plain-def handler submits its job and waits ``timeout_s``: a job still
-queued then is cancelled (503), a running one is answered with 504 while it finishes in the
-background, still holding its worker, so overruns cannot pile up past the bound. The texgraph
-kernels split their own loops over texgraph.kernels.parallel's shared, core-sized pool.
+``WorkPool`` runs at most ``max_concurrent`` jobs at once (its worker threads), at most
+``max_per_client`` of them for one client, taking clients in turn, and accepts at most
+``max_queue`` more waiting; beyond that a request is refused at once with 503. A plain-def
+handler submits its job and waits ``timeout_s``: a job still queued then is cancelled (503),
+a running one is answered with 504 while it finishes in the background, still holding its
+worker, so overruns cannot pile up past the bound. The texgraph kernels split their own
+loops over texgraph.kernels.parallel's shared, core-sized pool.
 """
 
 from __future__ import annotations
 
+import contextvars
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Any
 
@@ -25,12 +28,28 @@ from .errors import ApiError
 log = logging.getLogger("texgraph.server")
 
 
+CLIENT: contextvars.ContextVar[str] = contextvars.ContextVar("texgraph_client", default="")
+
+
 class WorkPool:
-    def __init__(self, workers: int, max_queue: int, timeout_s: float):
+    """``workers`` threads taking jobs fairly: round-robin over the clients with jobs queued
+    (``CLIENT``, as server/access.py ``client_key`` records it: the remote address, or a
+    loopback peer's connection), each client running
+    at most ``per_client`` jobs at once (default: all workers but one), so one client's long
+    jobs (a 16-tile export, a batch of bakes) leave a worker for everyone else. Admission is
+    global: ``workers + max_queue`` jobs running or queued, then 503."""
+
+    def __init__(self, workers: int, max_queue: int, timeout_s: float,
+                 per_client: int | None = None):
         self.workers, self.max_queue, self.timeout_s = workers, max_queue, timeout_s
-        self._pool: ThreadPoolExecutor | None = None
+        self.per_client = per_client or max(1, workers - 1)
         self._slots = threading.BoundedSemaphore(workers + max_queue)
         self._lock = threading.Lock()
+        self._cv = threading.Condition(self._lock)
+        self._queues: dict[str, deque] = {}  # client -> its queued (future, fn); dict order:
+        self._running: dict[str, int] = {}  # the round-robin, served clients move to the end
+        self._threads: list[threading.Thread] = []
+        self._generation = 0  # bumped by shutdown: its threads exit
         self.pending = 0  # running or queued
 
     def _release(self, fut: Future) -> None:
@@ -46,8 +65,6 @@ class WorkPool:
             raise ApiError(503, "server busy", Problem(None, None, (
                 f"{self.workers} jobs running and {self.max_queue} queued (limits "
                 "max_concurrent, max_queue); retry shortly")), headers={"Retry-After": "1"})
-        with self._lock:
-            self.pending += 1
         submitted = time.perf_counter()
         started: list[float] = []
 
@@ -55,12 +72,13 @@ class WorkPool:
             started.append(time.perf_counter())
             return fn()
 
-        try:
-            fut = self._executor().submit(job)
-        except BaseException:
-            self._release(None)  # type: ignore[arg-type]
-            raise
+        fut: Future = Future()
         fut.add_done_callback(self._release)
+        with self._cv:
+            self.pending += 1
+            self._start_threads()
+            self._queues.setdefault(CLIENT.get(), deque()).append((fut, job))
+            self._cv.notify()
         try:
             result = fut.result(timeout=timeout)
         except FutureTimeout:
@@ -75,19 +93,63 @@ class WorkPool:
                 "smaller size or a simpler graph"))) from None
         return result, (started[0] - submitted) if started else 0.0
 
-    def _executor(self) -> ThreadPoolExecutor:
-        with self._lock:  # created on first use, again after a shutdown (app restarts)
-            if self._pool is None:
-                self._pool = ThreadPoolExecutor(max_workers=self.workers,
-                                                thread_name_prefix="texgraph-job")
-            return self._pool
+    def _start_threads(self) -> None:
+        """Workers, started on first use and again after a shutdown (app restarts); under
+        the lock."""
+        self._threads = [t for t in self._threads if t.is_alive()]
+        while len(self._threads) < self.workers:
+            t = threading.Thread(target=self._work, args=(self._generation,), daemon=True,
+                                 name=f"texgraph-job-{len(self._threads)}")
+            t.start()
+            self._threads.append(t)
+
+    def _next(self) -> tuple[str, Future, Callable[[], Any]] | None:
+        """The first client in round-robin order with a job queued and a free share; under
+        the lock."""
+        for client, q in self._queues.items():
+            if self._running.get(client, 0) < self.per_client:
+                fut, fn = q.popleft()
+                del self._queues[client]
+                if q:
+                    self._queues[client] = q  # to the end: the others go first next time
+                self._running[client] = self._running.get(client, 0) + 1
+                return client, fut, fn
+        return None
+
+    def _work(self, generation: int) -> None:
+        while True:
+            with self._cv:
+                item = None
+                while item is None:
+                    if generation != self._generation:
+                        return
+                    item = self._next()
+                    if item is None:
+                        self._cv.wait()
+            client, fut, fn = item
+            try:
+                if fut.set_running_or_notify_cancel():  # False: cancelled while queued
+                    try:
+                        fut.set_result(fn())
+                    except BaseException as e:  # noqa: BLE001  (the caller re-raises it)
+                        fut.set_exception(e)
+            finally:
+                with self._cv:
+                    self._running[client] -= 1
+                    if not self._running[client]:
+                        del self._running[client]
+                    self._cv.notify_all()
 
     def shutdown(self) -> None:
         """Cancel queued jobs; running ones finish in the background (their threads exit)."""
-        with self._lock:
-            pool, self._pool = self._pool, None
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+        with self._cv:
+            queued = [fut for q in self._queues.values() for fut, _ in q]
+            self._queues.clear()
+            self._generation += 1
+            self._threads = []
+            self._cv.notify_all()
+        for fut in queued:
+            fut.cancel()
 
 
 class Warmup:

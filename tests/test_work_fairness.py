@@ -1,0 +1,127 @@
+"""Per-client fairness of the service's work pool (issue 18 section 2; server/work.py):
+clients take turns for the workers and one client runs at most ``per_client`` jobs at once,
+so a second client's job starts while the first's long jobs wait; admission, time budget,
+cancellation and errors behave as before; the client is the request's address (a loopback
+peer's: its connection)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+from conftest import LOOPBACK
+from fastapi.testclient import TestClient
+
+from server.errors import ApiError
+from server.main import create_app
+from server.settings import Settings
+from server.work import CLIENT, WorkPool
+
+
+def submit(pool, client, name, seconds, log, results):
+    def job():
+        log.append(name)
+        time.sleep(seconds)
+        return name
+
+    def run():
+        CLIENT.set(client)
+        try:
+            results[name] = pool.run(job)[0]
+        except ApiError as e:
+            results[name] = e.status
+    t = threading.Thread(target=run)
+    t.start()
+    return t
+
+
+def test_a_second_client_does_not_wait_for_the_first_clients_queue():
+    pool = WorkPool(2, 16, 30.0)  # per_client: 2 - 1 = 1
+    log, res = [], {}
+    ts = [submit(pool, "A", f"A{i}", 0.3, log, res) for i in range(4)]
+    time.sleep(0.1)
+    ts.append(submit(pool, "B", "B0", 0.05, log, res))
+    time.sleep(0.1)
+    assert log == ["A0", "B0"]  # A holds one worker, B gets the other at once
+    for t in ts:
+        t.join()
+    assert log == ["A0", "B0", "A1", "A2", "A3"]
+    assert res == {n: n for n in log}
+    pool.shutdown()
+
+
+def test_clients_take_turns_on_one_worker():
+    pool = WorkPool(1, 16, 30.0)
+    log, res = [], {}
+    gate = threading.Event()
+
+    def hold():
+        gate.wait(5)
+    CLIENT.set("H")
+    holder = threading.Thread(target=lambda: pool.run(hold))
+    holder.start()
+    time.sleep(0.05)
+    ts = [submit(pool, c, f"{c}{i}", 0.0, log, res) for i in range(3) for c in "AB"]
+    time.sleep(0.1)
+    gate.set()
+    for t in [holder, *ts]:
+        t.join()
+    assert log == ["A0", "B0", "A1", "B1", "A2", "B2"]
+    pool.shutdown()
+
+
+def test_admission_timeout_and_errors():
+    pool = WorkPool(1, 1, 0.3)
+    log, res = [], {}
+    ts = [submit(pool, "A", "long", 0.8, log, res)]
+    time.sleep(0.05)
+    ts.append(submit(pool, "B", "queued", 0.0, log, res))
+    time.sleep(0.05)
+    ts.append(submit(pool, "C", "refused", 0.0, log, res))
+    for t in ts:
+        t.join()
+    # over its budget: 504 while it finishes; queued past the budget: cancelled, 503; no room:
+    # 503 at once; the cancelled job never ran
+    assert res == {"long": 504, "queued": 503, "refused": 503}
+    time.sleep(0.8)
+    assert log == ["long"] and pool.pending == 0
+
+    def boom():
+        raise ValueError("bad input")
+    with pytest.raises(ValueError, match="bad input"):
+        pool.run(boom)
+    assert pool.run(lambda: 7)[0] == 7  # the worker survived the exception
+    pool.shutdown()
+    assert pool.run(lambda: 8)[0] == 8  # restarted after a shutdown
+
+
+def test_per_client_setting_and_health():
+    assert WorkPool(4, 1, 1.0).per_client == 3
+    assert WorkPool(1, 1, 1.0).per_client == 1
+    assert WorkPool(4, 1, 1.0, per_client=4).per_client == 4
+    with TestClient(base_url=LOOPBACK, app=create_app(Settings(
+            warmup=False, max_concurrent=3))) as c:
+        assert c.get("/api/health").json()["limits"]["max_per_client"] == 2
+
+
+def test_the_client_is_the_requests_address():
+    app = create_app(Settings(warmup=False))
+    seen = []
+    pool = app.state.service.pool
+    real = pool.run
+
+    def spy(fn):
+        seen.append(CLIENT.get())
+        return real(fn)
+    pool.run = spy
+    graph = {"texgraph": 1, "nodes": {"c": {"type": "constant", "params": {"value": 0.5}}},
+             "outputs": {"diffuse": "c"}}
+    with TestClient(base_url=LOOPBACK, app=app, client=("10.1.2.3", 5000)) as c:
+        r = c.post("/api/bake", json={"graph": graph, "width": 4, "height": 4,
+                                      "format": "json"})
+    assert r.status_code == 200 and seen == ["10.1.2.3"]
+    # loopback peers (one machine: tabs, tools) take turns per connection
+    with TestClient(base_url=LOOPBACK, app=app, client=("127.0.0.1", 5001)) as c:
+        c.post("/api/bake", json={"graph": graph, "width": 4, "height": 4, "format": "json"})
+    assert seen[-1] == "127.0.0.1:5001"

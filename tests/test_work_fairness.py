@@ -20,6 +20,8 @@ from server.work import CLIENT, WorkPool
 
 
 def submit(pool, client, name, seconds, log, results):
+    """Run a job named ``name`` for ``client`` on a thread; returns once it is queued (or
+    running), so that submissions keep their order on a loaded machine."""
     def job():
         log.append(name)
         time.sleep(seconds)
@@ -31,19 +33,29 @@ def submit(pool, client, name, seconds, log, results):
             results[name] = pool.run(job)[0]
         except ApiError as e:
             results[name] = e.status
+    before = pool.pending
     t = threading.Thread(target=run)
     t.start()
+    wait_for(lambda: pool.pending > before or name in results)
     return t
+
+
+def wait_for(cond, seconds=10.0):
+    deadline = time.monotonic() + seconds
+    while not cond():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.005)
 
 
 def test_a_second_client_does_not_wait_for_the_first_clients_queue():
     pool = WorkPool(2, 16, 30.0)  # per_client: 2 - 1 = 1
     log, res = [], {}
-    ts = [submit(pool, "A", f"A{i}", 0.3, log, res) for i in range(4)]
-    time.sleep(0.1)
-    ts.append(submit(pool, "B", "B0", 0.05, log, res))
-    time.sleep(0.1)
-    assert log == ["A0", "B0"]  # A holds one worker, B gets the other at once
+    ts = [submit(pool, "A", f"A{i}", 1.0, log, res) for i in range(4)]
+    wait_for(lambda: log == ["A0"])
+    ts.append(submit(pool, "B", "B0", 0.01, log, res))
+    wait_for(lambda: "B0" in res)
+    # A holds one worker (its cap), so B got the other while A0 still ran
+    assert log == ["A0", "B0"]
     for t in ts:
         t.join()
     assert log == ["A0", "B0", "A1", "A2", "A3"]
@@ -57,13 +69,12 @@ def test_clients_take_turns_on_one_worker():
     gate = threading.Event()
 
     def hold():
-        gate.wait(5)
+        gate.wait(10)
     CLIENT.set("H")
     holder = threading.Thread(target=lambda: pool.run(hold))
     holder.start()
-    time.sleep(0.05)
+    wait_for(lambda: pool.pending == 1)
     ts = [submit(pool, c, f"{c}{i}", 0.0, log, res) for i in range(3) for c in "AB"]
-    time.sleep(0.1)
     gate.set()
     for t in [holder, *ts]:
         t.join()
@@ -72,20 +83,19 @@ def test_clients_take_turns_on_one_worker():
 
 
 def test_admission_timeout_and_errors():
-    pool = WorkPool(1, 1, 0.3)
+    pool = WorkPool(1, 1, 1.0)
     log, res = [], {}
-    ts = [submit(pool, "A", "long", 0.8, log, res)]
-    time.sleep(0.05)
+    ts = [submit(pool, "A", "long", 2.0, log, res)]
+    wait_for(lambda: log == ["long"])
     ts.append(submit(pool, "B", "queued", 0.0, log, res))
-    time.sleep(0.05)
     ts.append(submit(pool, "C", "refused", 0.0, log, res))
     for t in ts:
         t.join()
     # over its budget: 504 while it finishes; queued past the budget: cancelled, 503; no room:
     # 503 at once; the cancelled job never ran
     assert res == {"long": 504, "queued": 503, "refused": 503}
-    time.sleep(0.8)
-    assert log == ["long"] and pool.pending == 0
+    wait_for(lambda: pool.pending == 0)
+    assert log == ["long"]
 
     def boom():
         raise ValueError("bad input")

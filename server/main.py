@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import sys
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Any
 
 import anyio.to_thread
@@ -24,7 +25,7 @@ from . import errors
 from .access import AccessControl, is_loopback, split_host
 from .meshes import MeshStore
 from .openapi import openapi_builder
-from .routers import bake, examples, export, health, meshes, nodes, render
+from .routers import bake, examples, export, files, health, meshes, nodes, render
 from .service import Service
 from .settings import Settings
 
@@ -67,7 +68,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.meshes = MeshStore(settings)  # uploaded meshes (POST /api/meshes)
     errors.install(app)
     app.add_middleware(AccessControl, settings=settings)
-    for module in (nodes, examples, bake, render, export, meshes, health):
+    for module in (nodes, examples, bake, render, export, meshes, files, health):
         app.include_router(module.router)
     app.openapi = openapi_builder(app)  # type: ignore[method-assign]
     if settings.web_dir.is_dir():
@@ -91,7 +92,8 @@ def _url(host: str, port: int) -> str:
 
 
 def serve(host: str = "127.0.0.1", port: int = 8000, textures: str | None = None,
-          token: str | None = None, no_auth: bool = False, **overrides: Any) -> int:
+          token: str | None = None, no_auth: bool = False, workspace: str | None = None,
+          **overrides: Any) -> int:
     """Run the service with uvicorn until interrupted; returns an exit status.
 
     Bound to loopback it checks Host and Origin and needs no token (unless one is given);
@@ -104,6 +106,9 @@ def serve(host: str = "127.0.0.1", port: int = 8000, textures: str | None = None
 
     loopback = is_loopback(split_host(host)[0])
     try:
+        folder = Path(workspace or Settings.from_env().workspace or "texgraph-workspace")
+        folder.mkdir(parents=True, exist_ok=True)
+        overrides["workspace"] = folder
         token = token or Settings.from_env().token
         if not loopback and not token and not no_auth:
             token = secrets.token_urlsafe(24)
@@ -111,7 +116,7 @@ def serve(host: str = "127.0.0.1", port: int = 8000, textures: str | None = None
             "check_host", loopback), token=None if no_auth else token, **overrides)
         if no_auth:  # also without $TEXGRAPH_TOKEN's
             settings = settings.model_copy(update={"token": None})
-    except ValueError as e:
+    except (ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     logging.basicConfig(level=logging.INFO, format="%(levelname)s:     %(name)s: %(message)s")
@@ -124,6 +129,7 @@ def serve(host: str = "127.0.0.1", port: int = 8000, textures: str | None = None
               "service", file=sys.stderr, flush=True)
     if settings.textures:
         print(f"textures from {settings.textures}", flush=True)
+    print(f"workspace: {settings.workspace}", flush=True)
     for line in plugins.lines():  # loaded, failed (reported, not fatal) or disabled
         print(line, flush=True)
     uvicorn.run(app, host=host, port=port, log_level="info")

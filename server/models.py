@@ -216,6 +216,17 @@ class MeshInfo(BaseModel):
                                             "parsed again)")
 
 
+class FileInfo(BaseModel):
+    path: str = Field(description="relative to the workspace, / separated")
+    size: int = Field(description="bytes")
+    modified: float = Field(description="modification time, seconds since the epoch")
+
+
+class FileList(BaseModel):
+    root: str = Field(description="the workspace folder")
+    files: list[FileInfo] = Field(description="its *.json graph files, by path")
+
+
 class MeshList(BaseModel):
     bundled: list[MeshInfo] = Field(description="the meshes shipped with texgraph")
     uploaded: list[MeshInfo] = Field(description="uploads still in the store, newest first")

@@ -12,6 +12,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -32,9 +33,12 @@ class ServerProcess:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = log
-        if cli:
+        self._workspace = None
+        if cli:  # its own empty workspace (texgraph serve's default would be ROOT's)
+            self._workspace = tempfile.TemporaryDirectory(prefix="texgraph-ws-")
+            self.workspace = Path(self._workspace.name)
             cmd = [sys.executable, "-m", "texgraph.cli", "serve", "--host", "127.0.0.1",
-                   "--port", str(self.port)]
+                   "--port", str(self.port), "--workspace", str(self.workspace)]
         else:
             cmd = [sys.executable, "-m", "uvicorn", "server.main:app", "--host", "127.0.0.1",
                    "--port", str(self.port), "--log-level", "warning"]
@@ -102,3 +106,5 @@ class ServerProcess:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        if self._workspace is not None:
+            self._workspace.cleanup()

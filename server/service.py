@@ -24,6 +24,7 @@ from .errors import ApiError, field_path, pydantic_problems
 from .limits import check_declared_limits, check_raw_graph
 from .settings import Settings
 from .work import Warmup, WorkPool
+from .workspace import Workspace
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -36,6 +37,7 @@ class Service:
         self.pool = WorkPool(settings.max_concurrent, settings.max_queue, settings.timeout_s,
                              settings.max_per_client)
         self.warmup = Warmup()
+        self.workspace = Workspace(settings.workspace) if settings.workspace else None
 
     # -- examples ----------------------------------------------------------------------
     @cached_property

@@ -28,6 +28,9 @@ class Settings(BaseModel):
 
     textures: Path | None = Field(None, description="folder of textures graphs may name; "
                                                     "None: only embedded data: URIs")
+    workspace: Path | None = Field(None, description="folder of the editor's graph files "
+                                   "(/api/files); None: no file API (texgraph serve: "
+                                   "./texgraph-workspace)")
     examples_dir: Path = Field(default_factory=lambda: data_dir("examples"),
                                description="folder of example graphs (default: the shipped "
                                            "examples)")
@@ -82,14 +85,15 @@ class Settings(BaseModel):
             return tuple(x.strip() for x in v.split(",") if x.strip())
         return v
 
-    @field_validator("textures", mode="after")
+    @field_validator("textures", "workspace", mode="after")
     @classmethod
-    def _textures_dir(cls, v: Path | None) -> Path | None:
+    def _existing_dir(cls, v: Path | None, info) -> Path | None:
         if v is None:
             return None
         v = Path(v).expanduser().resolve()
         if not v.is_dir():
-            raise ValueError(f"texture folder {str(v)!r} does not exist or is not a folder")
+            noun = "texture" if info.field_name == "textures" else "workspace"
+            raise ValueError(f"{noun} folder {str(v)!r} does not exist or is not a folder")
         return v
 
     @property

@@ -12,6 +12,7 @@ import re
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 
 import httpx
@@ -165,8 +166,9 @@ def _free_port() -> int:
 
 def _serve(args, env=None):
     port = _free_port()
+    ws = tempfile.mkdtemp(prefix="texgraph-ws-")  # not ./texgraph-workspace
     proc = subprocess.Popen([sys.executable, "-m", "texgraph.cli", "serve", "--port",
-                             str(port), *args], stdout=subprocess.PIPE,
+                             str(port), "--workspace", ws, *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "TEXGRAPH_WARMUP": "0", **(env or {})})
     line = proc.stdout.readline()

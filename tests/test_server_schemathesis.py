@@ -16,6 +16,8 @@ the generated graphs reach evaluation instead of all hitting the size limit.
 
 from __future__ import annotations
 
+import tempfile
+
 import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import not_a_server_error
@@ -34,7 +36,9 @@ LIMITS = dict(warmup=False, max_side=16, max_pixels=16 * 16, max_nodes=24, max_d
               max_work=16 * 16 * 400, timeout_s=20.0, max_body_bytes=256 << 10)
 # schemathesis's in-process client sends Host "testserver", which the service refuses by
 # default as a non-loopback name (server/access.py): allowed here explicitly
-app = create_app(Settings(**LIMITS, allow_hosts=("testserver",)))
+# a workspace of its own, so the file API (/api/files) is exercised, not only its 404
+app = create_app(Settings(**LIMITS, allow_hosts=("testserver",),
+                          workspace=tempfile.mkdtemp(prefix="texgraph-schemathesis-")))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
 schema.config.phases.coverage.generation.update(modes=["positive"])
 

@@ -229,7 +229,7 @@ def cmd_serve(args, out: Output) -> int:
     if args.allow_origin:
         extra["allow_origins"] = tuple(args.allow_origin)
     return serve(host=args.host, port=args.port, textures=args.textures, token=args.token,
-                 no_auth=args.no_auth, **extra)
+                 no_auth=args.no_auth, workspace=args.workspace, **extra)
 
 
 def _version() -> str:
@@ -327,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--host", default="127.0.0.1")
     sv.add_argument("--port", type=int, default=8000)
     sv.add_argument("--textures", help="folder of textures graphs may name")
+    sv.add_argument("--workspace", metavar="DIR",
+                    help="folder of the editor's graph files (default: $TEXGRAPH_WORKSPACE, "
+                         "else ./texgraph-workspace, created)")
     sv.add_argument("--token", help="the token every request must carry (default: "
                     "$TEXGRAPH_TOKEN; generated and printed when bound beyond loopback)")
     sv.add_argument("--no-auth", action="store_true",

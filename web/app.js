@@ -5,6 +5,7 @@
 import { getJSON, postJSON, debounce } from "./api.js";
 import { buildNodes, failingConditions, showProblems } from "./controls.js";
 import { contract } from "./contract.js";
+import { dropDraft, keepDraft, readDraft, writeDraft } from "./drafts.js";
 import { wireExport } from "./exportmenu.js";
 import { OUTPUTS_ID, emptyGraph, formatJSON } from "./graphdoc.js";
 import {
@@ -78,6 +79,7 @@ async function init() {
     }
   });
   wireControls();
+  offerDraft();
   const hash = new URLSearchParams(location.hash.slice(1));
   if (hash.has("empty")) {
     setGraph(emptyGraph(), "untitled");
@@ -118,6 +120,7 @@ function changed(doc, info) {
   $("#animated").hidden = !isAnimated(doc);
   if (info.structural) buildInspector();
   if (!state.keepText) writeJSON();
+  if (!info.loaded) keepDraft(state.name, doc);
   // a moved node changes ui only: the engine's graph and so the preview stay as they are
   if (engineText(doc) === preview.previewed && !preview.busy) return;
   preview.request();
@@ -384,6 +387,25 @@ async function togglePlay() {
   setTime(state.time);
 }
 
+/** A draft kept from an earlier tab: offer it (restore opens it; discard drops it). */
+function offerDraft() {
+  const draft = readDraft();
+  const box = $("#draft");
+  if (!draft) return;
+  const when = new Date(draft.at || 0).toLocaleString();
+  $("#draft-text").textContent = `Unsaved edits of "${draft.name || "graph"}" from ${when}.`;
+  box.hidden = false;
+  $("#draft-restore").onclick = () => {
+    box.hidden = true;
+    setGraph(draft.graph, draft.name);
+    writeDraft(draft.name, draft.graph); // still unsaved: kept until downloaded or discarded
+  };
+  $("#draft-discard").onclick = () => {
+    box.hidden = true;
+    dropDraft();
+  };
+}
+
 function download() {
   const text = $("#json").classList.contains("invalid") ? $("#json").value
     : formatJSON(state.graph) + "\n";
@@ -391,6 +413,7 @@ function download() {
   a.href = URL.createObjectURL(new Blob([text], { type: "application/json" }));
   a.download = `${state.name || "graph"}.json`;
   a.click();
+  dropDraft(); // saved: nothing unsaved is left
   setTimeout(() => URL.revokeObjectURL(a.href), 1000);
 }
 

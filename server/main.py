@@ -106,10 +106,11 @@ def serve(host: str = "127.0.0.1", port: int = 8000, textures: str | None = None
 
     loopback = is_loopback(split_host(host)[0])
     try:
-        folder = Path(workspace or Settings.from_env().workspace or "texgraph-workspace")
+        env = Settings.from_env()
+        folder = Path(workspace or env.workspace or "texgraph-workspace")
         folder.mkdir(parents=True, exist_ok=True)
         overrides["workspace"] = folder
-        token = token or Settings.from_env().token
+        token = token or env.token
         if not loopback and not token and not no_auth:
             token = secrets.token_urlsafe(24)
         settings = Settings.from_env(textures=textures, check_host=overrides.pop(

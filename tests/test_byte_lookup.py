@@ -1,10 +1,11 @@
 """The 64-lane byte-table lookup (lowlevel.blut) and the noise kernels built on it, on both of
 its code paths: vpermi2b where numba's target has AVX-512 VBMI, dword gathers elsewhere.
 
-The in-process path is whatever this CPU has; the other paths run in subprocesses whose numba
-target drops features (``NUMBA_CPU_FEATURES``): ``-avx512vbmi`` (AVX-512F dword gathers) and
-every AVX-512 feature (AVX2 gathers). Every path must equal NumPy's indexing, and the noise
-must be the same bits on each (the lookup is exact; the float code does not change with it).
+The in-process path is whatever this CPU has; the noise is also run in subprocesses whose
+numba target drops features (``NUMBA_CPU_FEATURES``): none, ``-avx512vbmi`` (AVX-512F dword
+gathers), every AVX-512 feature (AVX2 gathers), and AVX2 as well (scalar, the reference).
+Every path must equal NumPy's indexing, and the noise must be the same bits on each (the
+lookup is exact; the float code does not change with it).
 """
 
 import json
@@ -124,22 +125,29 @@ def _features(drop) -> str:
     return ",".join("-" + f[1:] if drop(f[1:]) else f for f in flags)
 
 
+# The paths by the numba target features dropped: none (this CPU's own), VBMI (AVX-512F dword
+# gathers where the CPU has AVX-512), every AVX-512 feature (AVX2 gathers). The reference drops
+# AVX2 as well: scalar lookups, which every CPU has, so every path is compared on every CPU (on
+# one without VBMI, "host" and "avx512f" are the same path, compared all the same).
+PATHS = {"host": lambda f: False, "avx512f": lambda f: f == "avx512vbmi",
+         "avx2": lambda f: f.startswith("avx512")}
+
+
+def _scalar(f: str) -> bool:
+    return f.startswith("avx512") or f == "avx2"
+
+
 @pytest.fixture(scope="module")
-def host_bits(tmp_path_factory):
-    return _run(_features(lambda f: False), str(tmp_path_factory.mktemp("host")))
+def scalar_bits(tmp_path_factory):
+    return _run(_features(_scalar), str(tmp_path_factory.mktemp("scalar")))
 
 
-# without VBMI: AVX-512F dword gathers; without any AVX-512: AVX2 gathers
-FALLBACKS = {"avx512f": lambda f: f == "avx512vbmi", "avx2": lambda f: f.startswith("avx512")}
-
-
-@pytest.mark.skipif(not HAS_VBMI, reason="this CPU has no AVX-512 VBMI: one code path only")
-@pytest.mark.parametrize("path", sorted(FALLBACKS))
-def test_noise_is_the_same_bits_on_every_lookup_path(path, host_bits, tmp_path):
-    fast, slow = dict(host_bits), _run(_features(FALLBACKS[path]), str(tmp_path))
-    assert fast.pop("vbmi") is True and slow.pop("vbmi") is False
-    assert fast.keys() == slow.keys() and len(fast) == 8
-    for key in fast:
-        for a, b in zip(fast[key], slow[key], strict=True):
+@pytest.mark.parametrize("path", sorted(PATHS))
+def test_noise_is_the_same_bits_on_every_lookup_path(path, scalar_bits, tmp_path):
+    got, ref = _run(_features(PATHS[path]), str(tmp_path)), dict(scalar_bits)
+    assert got.pop("vbmi") is (HAS_VBMI and path == "host") and ref.pop("vbmi") is False
+    assert got.keys() == ref.keys() and len(got) == 8
+    for key in got:
+        for a, b in zip(got[key], ref[key], strict=True):
             np.testing.assert_array_equal(np.array(a, np.uint32), np.array(b, np.uint32),
                                           err_msg=key)

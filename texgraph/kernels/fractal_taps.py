@@ -16,8 +16,8 @@ Chains: ridged's feedback is not linear, so once an octave is evaluated at 2 tap
 as 2 chains (one per half of the pixel along L), at 4 taps as 4 (one per cell), each fed by
 its own taps and the chains' mean is the value. Turbulence keeps chains too when ``slots`` is
 given (marble, kernels/pattern.py ``marble``): per chain the part of the sum its taps differ
-in, on top of the common sum; slot i (the cells of a 4-tap split, octave_fade.slot_of) is
-written from the chain that covers it.
+in, on top of the common sum; slot i (the cells of a 4-tap split) is written from the chain
+that covers it, chain (i ns) // 4 of ns.
 """
 
 from __future__ import annotations

@@ -32,8 +32,8 @@ block computes at most ceil(octaves) noise evaluations per sample, as point samp
 (E(s) - E(s') / K') per extra evaluation, E(s) = s**p / (1 + (s / s0)**(p + q)) the error
 of one weighted tap on a box of RMS side s (``E_MODEL``, fit to the same measurement).
 Slots: ridged (whose feedback is not linear) and marble (whose sine is not) keep 4 sums per
-sample, one per cell of the finest split, fed by the tap whose cell contains it
-(``slot_of``).
+sample, one per cell of the finest split, fed by the tap whose cell contains it (slot i of
+ns chains: chain (i ns) // 4, kernels/fractal_taps.py).
 
 ``_FM`` is the fastmath flag set every noise kernel compiles with (never nnan/ninf: inputs may
 be NaN).
@@ -216,17 +216,6 @@ def tap_offset(pattern, t):
     if pattern == LINE:
         return 0.25 * t - 0.375, 0.0
     return 0.5 * (t // 2) - 0.25, 0.5 * (t % 2) - 0.25
-
-
-@njit(forceinline=True, nogil=True)
-def slot_of(pattern, t, i):
-    """Whether tap t of ``pattern`` feeds slot i (the cells of LINE / GRID are slots 0-3;
-    PAIR's tap t covers slots 2t and 2t + 1, SINGLE's all four)."""
-    if pattern == SINGLE:
-        return True
-    if pattern == PAIR:
-        return i // 2 == t
-    return i == t
 
 
 @njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")

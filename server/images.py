@@ -7,9 +7,10 @@ starts; nothing here knows a node or param by name:
 * ``data:image/png;base64,...`` (or jpeg): the decoded size is computed from the base64
   length and checked against ``max_image_bytes`` before decoding; then only the image header
   is read to check ``max_image_pixels`` (no pixel is decoded here).
-* anything else is a file name relative to ``--textures DIR``: no absolute paths, no ``..``,
-  no backslashes, and the resolved path (symlinks followed) must stay inside the folder.
-  Without a texture folder every file name is refused. No other file can be read.
+* anything else is a file name relative to the texture folder (``--textures DIR``, else the
+  workspace, whose ``assets/`` holds the page's uploads): no absolute paths, no ``..``, no
+  backslashes, and the resolved path (symlinks followed) must stay inside the folder.
+  Without either folder every file name is refused. No other file can be read.
 """
 
 from __future__ import annotations
@@ -38,7 +39,9 @@ def _refuse(status: int, node: str | None, field: str, message: str) -> ApiError
     return ApiError(status, error, Problem(node, field, message))
 
 
-def _check_header(data: bytes, node: str | None, field: str, s: Settings) -> None:
+def check_image_bytes(data: bytes, node: str | None, field: str, s: Settings) -> None:
+    """A PNG or JPEG within max_image_pixels (only its header is read), else an ApiError:
+    413 over the limit, 422 not such an image."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -70,7 +73,7 @@ def check_data_uri(uri: str, node: str | None, field: str, s: Settings) -> None:
         data = base64.b64decode(payload, validate=True)
     except (binascii.Error, ValueError):
         raise _refuse(422, node, field, "the data: URI is not valid base64") from None
-    _check_header(data, node, field, s)
+    check_image_bytes(data, node, field, s)
 
 
 def confined_file(name: str, noun: str, refuse, limit: tuple[str, int], s: Settings,
@@ -79,7 +82,7 @@ def confined_file(name: str, noun: str, refuse, limit: tuple[str, int], s: Setti
     backslashes, drive letters, NUL or lone surrogates, and the resolved path (symlinks
     followed) inside the folder; a regular file within ``limit`` = (setting, bytes).
     ``refuse(status, message)`` builds the ApiError (``noun``: "texture", "mesh")."""
-    if s.textures is None:
+    if s.texture_root is None:
         raise refuse(422, f"file name {name!r} refused: this server has no texture folder; "
                           + no_folder)
     bad = (not name or "\\" in name or "\x00" in name or name.startswith(("/", "~"))
@@ -89,7 +92,7 @@ def confined_file(name: str, noun: str, refuse, limit: tuple[str, int], s: Setti
     except UnicodeEncodeError:  # a lone surrogate: no file name can hold it
         raise refuse(422, f"{noun} name {name!r} refused: it is not valid Unicode (a lone "
                           "surrogate)") from None
-    root = s.textures
+    root = s.texture_root
     if not bad:
         path = (root / name).resolve()
         bad = not path.is_relative_to(root)
@@ -112,7 +115,7 @@ def resolve_texture(name: str, node: str | None, field: str, s: Settings) -> Pat
     size = path.stat().st_size
     with path.open("rb") as f:
         head = f.read(min(size, 1 << 20))
-    _check_header(head, node, field, s)
+    check_image_bytes(head, node, field, s)
     return path
 
 

@@ -25,7 +25,18 @@ from . import errors
 from .access import AccessControl, is_loopback, split_host
 from .meshes import MeshStore
 from .openapi import openapi_builder
-from .routers import bake, examples, export, files, health, meshes, nodes, render
+from .routers import (
+    assets,
+    bake,
+    examples,
+    export,
+    files,
+    health,
+    meshes,
+    nodes,
+    render,
+    thumbnails,
+)
 from .service import Service
 from .settings import Settings
 
@@ -68,7 +79,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.meshes = MeshStore(settings)  # uploaded meshes (POST /api/meshes)
     errors.install(app)
     app.add_middleware(AccessControl, settings=settings)
-    for module in (nodes, examples, bake, render, export, meshes, files, health):
+    for module in (nodes, examples, bake, render, export, meshes, files, assets, thumbnails,
+                   health):
         app.include_router(module.router)
     app.openapi = openapi_builder(app)  # type: ignore[method-assign]
     if settings.web_dir.is_dir():

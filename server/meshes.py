@@ -310,7 +310,7 @@ def scene_loader(scene, store: MeshStore, s: Settings):
         _confine(source, s)
 
         def get():
-            return load(source, options, s, FIELD, root=s.textures)
+            return load(source, options, s, FIELD, root=s.texture_root)
 
     def run():
         md, warnings = get()

@@ -183,7 +183,10 @@ class Health(BaseModel):
     status: Literal["ok"]
     version: str
     warm: bool = Field(description="the background kernel warm-up has finished")
-    textures: bool = Field(description="a texture folder is configured")
+    textures: bool = Field(description="texture file names resolve (a texture folder or a "
+                                       "workspace is configured)")
+    workspace: bool = Field(False, description="a workspace is configured: /api/files, "
+                                               "/api/assets and /api/thumbnails answer")
     busy: int = Field(description="bakes/renders running or queued")
     cache: dict[str, int]
     limits: dict[str, int | float]
@@ -220,11 +223,32 @@ class FileInfo(BaseModel):
     path: str = Field(description="relative to the workspace, / separated")
     size: int = Field(description="bytes")
     modified: float = Field(description="modification time, seconds since the epoch")
+    etag: str = Field(description="its version (the ETag GET answers)")
 
 
 class FileList(BaseModel):
     root: str = Field(description="the workspace folder")
     files: list[FileInfo] = Field(description="its *.json graph files, by path")
+
+
+class AssetInfo(FileInfo):
+    path: str = Field(description="relative to the workspace's assets/ folder")
+    name: str = Field(description="what graphs and scenes call it: assets/<path>")
+    kind: Literal["texture", "mesh"]
+
+
+class AssetList(BaseModel):
+    files: list[AssetInfo] = Field(description="the uploaded textures and meshes, by path")
+
+
+class AssetSaved(BaseModel):
+    path: str
+    name: str = Field(description="what graphs and scenes call it: assets/<path>")
+    kind: Literal["texture", "mesh"]
+    etag: str
+    created: bool
+    mesh: MeshInfo | None = Field(None, description="meshes: the parsed mesh (its id is a "
+                                                    "scene source too)")
 
 
 class MeshList(BaseModel):

@@ -29,14 +29,17 @@ def free_port() -> int:
 
 class ServerProcess:
     def __init__(self, *, workers: int = 1, env: dict[str, str] | None = None,
-                 log: Path | None = None, cli: bool = False):
-        self.port = free_port()
+                 log: Path | None = None, cli: bool = False, workspace: Path | None = None,
+                 port: int | None = None):
+        self.port = port or free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = log
         self._workspace = None
-        if cli:  # its own empty workspace (texgraph serve's default would be ROOT's)
-            self._workspace = tempfile.TemporaryDirectory(prefix="texgraph-ws-")
-            self.workspace = Path(self._workspace.name)
+        if cli:  # ``workspace``, else its own empty one (texgraph serve's default: ROOT's)
+            if workspace is None:
+                self._workspace = tempfile.TemporaryDirectory(prefix="texgraph-ws-")
+                workspace = Path(self._workspace.name)
+            self.workspace = Path(workspace)
             cmd = [sys.executable, "-m", "texgraph.cli", "serve", "--host", "127.0.0.1",
                    "--port", str(self.port), "--workspace", str(self.workspace)]
         else:
@@ -98,6 +101,11 @@ class ServerProcess:
             except psutil.Error:
                 pass
         return total
+
+    def kill(self) -> None:
+        """SIGKILL: the process gets no chance to finish anything."""
+        self.proc.kill()
+        self.proc.wait()
 
     def stop(self, timeout: float = 20.0) -> None:
         self.proc.terminate()

@@ -24,7 +24,7 @@ from .errors import ApiError, field_path, pydantic_problems
 from .limits import check_declared_limits, check_raw_graph
 from .settings import Settings
 from .work import Warmup, WorkPool
-from .workspace import Workspace
+from .workspace import Workspace, sweep
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -38,6 +38,8 @@ class Service:
                              settings.max_per_client)
         self.warmup = Warmup()
         self.workspace = Workspace(settings.workspace) if settings.workspace else None
+        if self.workspace is not None:
+            sweep(self.workspace.top)  # the temporary files of saves a crash cut short
 
     # -- examples ----------------------------------------------------------------------
     @cached_property
@@ -56,7 +58,7 @@ class Service:
         Image file names resolve against the texture folder (or nowhere)."""
         check_raw_graph(data, self.settings)
         try:
-            return texgraph.load(data, base_dir=self.settings.textures,
+            return texgraph.load(data, base_dir=self.settings.texture_root,
                                  max_nodes=self.settings.max_nodes)
         except GraphError as e:
             raise GraphError([_in_graph(p) for p in e.problems]) from None

@@ -26,8 +26,9 @@ class Settings(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    textures: Path | None = Field(None, description="folder of textures graphs may name; "
-                                                    "None: only embedded data: URIs")
+    textures: Path | None = Field(None, description="folder of textures (and meshes) graphs "
+                                  "and scenes may name; None: the workspace's, else only "
+                                  "embedded data: URIs")
     workspace: Path | None = Field(None, description="folder of the editor's graph files "
                                    "(/api/files); None: no file API (texgraph serve: "
                                    "./texgraph-workspace)")
@@ -95,6 +96,12 @@ class Settings(BaseModel):
             noun = "texture" if info.field_name == "textures" else "workspace"
             raise ValueError(f"{noun} folder {str(v)!r} does not exist or is not a folder")
         return v
+
+    @property
+    def texture_root(self) -> Path | None:
+        """The folder texture and mesh file names resolve in: ``textures``, else the
+        workspace (whose ``assets/`` holds the page's uploads), else none."""
+        return self.textures or self.workspace
 
     @property
     def threadpool(self) -> int:

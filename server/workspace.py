@@ -10,11 +10,14 @@ version or the new one, never a truncated file. The bytes are stored as sent (la
 unknown fields kept); nothing here rewrites a file.
 
 Names (``check_name``) are relative POSIX paths: at most 8 components of 1-100 characters,
-255 in all, ending in ``.json``; no ``..`` or ``.`` components, no component starting with a
-dot (``.drafts``, temporary files and other hidden files are the workspace's own), no
-backslash, NUL or control character, no drive letter, no Windows reserved name (CON, NUL,
-COM1, ...), no trailing dot or space, valid Unicode; the resolved path (symlinks followed)
-stays inside the folder.
+255 in all, ending in ``.json`` (graphs) or an asset's extension; no ``..`` or ``.``
+components, no component starting with a dot (``.thumbs``, temporary files and other hidden
+files are the workspace's own), no backslash, NUL or control character, no drive letter, no
+Windows reserved name (CON, NUL, COM1, ...), no trailing dot or space, valid Unicode; the
+resolved path (symlinks followed) stays inside the folder. Graph files may not live under
+``assets/``: that folder holds the textures and meshes uploaded through the page
+(``Workspace(root, ASSETS, suffixes)``: server/assets.py), which graphs and scenes name by
+their workspace path, ``assets/<name>``.
 """
 
 from __future__ import annotations
@@ -39,8 +42,13 @@ def _bad(name: str, why: str) -> ApiError:
     return ApiError(422, "invalid file name", Problem(None, "path", f"{name!r}: {why}"))
 
 
-def check_name(name: str) -> PurePosixPath:
-    """The relative path a file name means, or a 422 saying what is wrong with it."""
+GRAPH_SUFFIXES = (".json",)
+ASSETS = "assets"
+
+
+def check_name(name: str, suffixes: tuple[str, ...] = GRAPH_SUFFIXES) -> PurePosixPath:
+    """The relative path a file name means, or a 422 saying what is wrong with it; the name
+    ends in one of ``suffixes`` (case-insensitive)."""
     if not name or len(name) > MAX_NAME:
         raise _bad(name, f"a name has 1 to {MAX_NAME} characters")
     try:
@@ -62,8 +70,13 @@ def check_name(name: str) -> PurePosixPath:
         if len(part) > MAX_PART or part.endswith((" ", ".")) or _RESERVED.match(part):
             raise _bad(name, f"{part!r} is not a portable file name (at most {MAX_PART} "
                              "characters, no trailing dot or space, no reserved device name)")
-    if not name.endswith(".json"):
-        raise _bad(name, "graph files end in .json")
+    if suffixes == GRAPH_SUFFIXES:
+        if not name.endswith(".json"):
+            raise _bad(name, "graph files end in .json")
+        if parts[0] == ASSETS and len(parts) > 1:
+            raise _bad(name, f"{ASSETS}/ holds the uploaded textures and meshes, not graphs")
+    elif not name.lower().endswith(suffixes):
+        raise _bad(name, "the file types accepted here end in " + ", ".join(suffixes))
     return PurePosixPath(name)
 
 
@@ -77,31 +90,42 @@ def _conflict(name: str, current: str | None, why: str) -> ApiError:
 
 
 class Workspace:
-    """Graph files under ``root`` (an existing folder)."""
+    """Files under ``root`` (an existing folder; ``sub``: its sub-folder, created on the
+    first write) whose names end in ``suffixes``: the graph files by default."""
 
-    def __init__(self, root: Path):
-        self.root = Path(root).resolve()
+    def __init__(self, root: Path, sub: str | None = None,
+                 suffixes: tuple[str, ...] = GRAPH_SUFFIXES):
+        self.top = Path(root).resolve()
+        self.root = self.top / sub if sub else self.top
+        self.suffixes = suffixes
         self._lock = threading.Lock()  # check-then-write is one step
 
     def path(self, name: str) -> Path:
-        rel = check_name(name)
+        rel = check_name(name, self.suffixes)
         path = self.root.joinpath(*rel.parts)
-        if not path.resolve().is_relative_to(self.root):
+        if not path.resolve().is_relative_to(self.top) or (
+                self.root != self.top and self.root.is_symlink()):
             raise _bad(name, "it resolves outside the workspace (a symlink)")
         return path
 
     def list(self) -> list[dict]:
+        """{path, size, modified, etag} of every file (at most MAX_FILES), by path; hidden
+        files and folders, symlinks and other file types are left out."""
         out = []
+        if self.root.is_symlink():
+            return out
         for dirpath, dirnames, filenames in os.walk(self.root):
+            top = dirpath == str(self.root)
             dirnames[:] = sorted(d for d in dirnames if not d.startswith(".")
-                                 and not os.path.islink(os.path.join(dirpath, d)))
+                                 and not os.path.islink(os.path.join(dirpath, d))
+                                 and not (top and self.root == self.top and d == ASSETS))
             for f in sorted(filenames):
                 p = Path(dirpath, f)
-                if f.startswith(".") or not f.endswith(".json") or p.is_symlink():
+                if f.startswith(".") or not f.lower().endswith(self.suffixes) or p.is_symlink():
                     continue
                 st = p.stat()
                 out.append({"path": p.relative_to(self.root).as_posix(), "size": st.st_size,
-                            "modified": st.st_mtime})
+                            "modified": st.st_mtime, "etag": etag_of(p.read_bytes())})
                 if len(out) >= MAX_FILES:
                     return out
         return out
@@ -135,21 +159,20 @@ class Workspace:
                                            "saved it)" if current else "it does not exist")
 
     def write(self, name: str, data: bytes, if_match: str | None = None,
-              if_none_match: str | None = None) -> tuple[str, bool]:
-        """Save ``data`` (a JSON object) as ``name``; returns (new ETag, created)."""
-        try:
-            doc = json.loads(data)
-        except (ValueError, UnicodeDecodeError) as e:
-            raise ApiError(422, "invalid file", Problem(None, "body", f"not JSON: {e}")) from None
-        if not isinstance(doc, dict):
-            raise ApiError(422, "invalid file", Problem(None, "body", "a graph file is a JSON "
-                                                                      "object"))
+              if_none_match: str | None = None, same_ok: bool = False) -> tuple[str, bool]:
+        """Save ``data`` as ``name``; returns (new ETag, created). Graph files must be a
+        JSON object (the caller checks other kinds). ``same_ok``: bytes equal to the
+        current file's are a success whatever the precondition (nothing is written)."""
+        if self.suffixes == GRAPH_SUFFIXES:
+            check_graph_bytes(data)
         path = self.path(name)
         with self._lock:
             current = self._current(path)
+            if same_ok and current == etag_of(data):
+                return current, False
             self._check(name, current, if_match, if_none_match)
             path.parent.mkdir(parents=True, exist_ok=True)
-            if not path.parent.resolve().is_relative_to(self.root):
+            if not path.parent.resolve().is_relative_to(self.top):
                 raise _bad(name, "it resolves outside the workspace (a symlink)")
             atomic_write(path, data)
         return etag_of(data), current is None
@@ -176,6 +199,46 @@ class Workspace:
             os.rename(src, dst)
             _fsync_dir(dst.parent)
         return current
+
+
+_TEMP = re.compile(r"^\..+\.(\d+)\.\d+\.tmp$")
+
+
+def sweep(root: Path) -> list[Path]:
+    """Remove the temporary files of saves that never finished under ``root``: a killed
+    process's ``.<name>.<pid>.<thread>.tmp`` (atomic_write), when that pid runs no more
+    (the current process's are in use only while it writes, never at start-up). Returns
+    what was removed."""
+    gone = []
+    for dirpath, _dirs, filenames in os.walk(root):
+        for f in filenames:
+            m = _TEMP.match(f)
+            if m is None:
+                continue
+            pid = int(m.group(1))
+            try:
+                if pid != os.getpid():
+                    os.kill(pid, 0)
+                    continue  # a live process's save in progress
+            except ProcessLookupError:
+                pass
+            except PermissionError:
+                continue
+            p = Path(dirpath, f)
+            p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone
+
+
+def check_graph_bytes(data: bytes) -> None:
+    """A graph file is a JSON object (it need not validate: a file is stored as it is)."""
+    try:
+        doc = json.loads(data)
+    except (ValueError, UnicodeDecodeError) as e:
+        raise ApiError(422, "invalid file", Problem(None, "body", f"not JSON: {e}")) from None
+    if not isinstance(doc, dict):
+        raise ApiError(422, "invalid file", Problem(None, "body", "a graph file is a JSON "
+                                                                  "object"))
 
 
 def atomic_write(path: Path, data: bytes) -> None:

@@ -28,6 +28,7 @@ _ERRORS = ((404, "no workspace, or no such file"),
 ERRORS = {status: {"model": ErrorResponse, "description": d} for status, d in _ERRORS}
 _GRAPH = {"application/json": {"schema": {"type": "object"}}}
 IF_MATCH = Header(None, alias="If-Match", description="the ETag the edit was based on")
+IF_NONE_MATCH = Header(None, alias="If-None-Match", description="*: only if the file is new")
 
 
 def workspace(request: Request) -> Workspace:
@@ -61,9 +62,7 @@ def read_file(request: Request, path: str) -> Response:
             openapi_extra={"requestBody": {"required": True, "content": _GRAPH}})
 def save_file(request: Request, path: str, response: Response,
               body: bytes = Depends(read_body), if_match: str | None = IF_MATCH,
-              if_none_match: str | None = Header(
-                  None, alias="If-None-Match", description="*: only if the file is new")
-              ) -> dict:
+              if_none_match: str | None = IF_NONE_MATCH) -> dict:
     etag, created = workspace(request).write(path, body, if_match, if_none_match)
     response.headers["ETag"] = etag
     response.status_code = 201 if created else 200

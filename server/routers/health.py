@@ -44,7 +44,8 @@ async def health(request: Request) -> dict:
     svc = service(request)
     cache = svc.engine.cache
     return {"status": "ok", "version": texgraph.__version__, "warm": svc.warmup.done.is_set(),
-            "textures": svc.settings.textures is not None, "busy": svc.pool.pending,
+            "textures": svc.settings.texture_root is not None,
+            "workspace": svc.workspace is not None, "busy": svc.pool.pending,
             "cache": {"bytes": cache.bytes, "max_bytes": cache.max_bytes, "items": len(cache),
                       "hits": cache.hits, "misses": cache.misses},
             "limits": svc.settings.limits(), "plugins": plugins.report(),

@@ -48,7 +48,7 @@ def render(request: Request, body: bytes = Depends(read_body)) -> Response:
     svc = service(request)
     req = parse_body(body, RenderRequest)
     graph = prepare_graph(svc, req.graph, req.width, req.height)
-    scene = load_request_scene(req.scene, svc.settings.textures)
+    scene = load_request_scene(req.scene, svc.settings.texture_root)
     for field, value in scene_sources(scene):
         check_source(value, None, field, svc.settings)
     load_mesh = scene_loader(scene, store_of(request), svc.settings)  # checked here

@@ -20,9 +20,20 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-f
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 
+class ServiceURL(str):
+    """The service's URL; ``.workspace`` is its workspace folder, ``.process`` the
+    ServerProcess."""
+
+    workspace: Path
+    process: ServerProcess
+
+
 @contextlib.contextmanager
-def service(folder: Path, examples: dict[str, dict] | None = None):
-    """The service's URL, serving `examples` (name -> graph) or the shipped examples."""
+def service(folder: Path, examples: dict[str, dict] | None = None,
+            workspace: Path | None = None, port: int | None = None):
+    """The service's URL (a ServiceURL), serving `examples` (name -> graph) or the shipped
+    examples, with `workspace` (default: a temporary folder of its own) on `port` (default:
+    a free one)."""
     env = {"TEXGRAPH_THREADS": "2"}
     if examples is not None:
         graphs = folder / "examples"
@@ -31,7 +42,7 @@ def service(folder: Path, examples: dict[str, dict] | None = None):
             (graphs / f"{name}.json").write_text(json.dumps(graph))
         env["TEXGRAPH_EXAMPLES_DIR"] = str(graphs)
     log = folder / "serve.log"
-    proc = ServerProcess(cli=True, log=log, env=env)
+    proc = ServerProcess(cli=True, log=log, env=env, workspace=workspace, port=port)
     try:
         # The readiness signal: /api/health reports "warm" once the service's warm-up has
         # compiled (cold numba cache) or loaded the kernels its examples use. The ceiling is
@@ -39,7 +50,9 @@ def service(folder: Path, examples: dict[str, dict] | None = None):
         # then only cover warm work.
         proc.wait_ready(warm=True, timeout=900)
         assert f"{proc.url}/" in log.read_text()  # `texgraph serve` prints the URL
-        yield proc.url
+        url = ServiceURL(proc.url)
+        url.workspace, url.process = proc.workspace, proc
+        yield url
     finally:
         proc.stop(timeout=10)
 

@@ -1,8 +1,10 @@
 """The preview's mesh choice in a real browser (Playwright, Debian's Chromium, the service in
 a subprocess): the geometry select lists the bundled meshes from GET /api/meshes; choosing
-one renders it; "Upload mesh…" POSTs a file once and renders its id; choosing it again does
-not upload again; a refused upload shows the service's message; a render refused because the
-service forgot the id re-uploads the kept bytes once and retries. The graph document is never
+one renders it; "Upload mesh…" sends a file once (the service has a workspace, so the file
+goes into its assets/: PUT /api/assets/<name>, answered with the parsed mesh) and renders its
+id; the file is in the workspace; choosing it again does not upload again; a refused upload
+shows the service's message and keeps nothing; a render refused because the service forgot
+the id re-uploads the kept bytes once and retries. The graph document is never
 touched by the choice.
 """
 
@@ -40,13 +42,24 @@ def page(url):
         pg.evaluate(f"{ED}.ready()")
         pg.wait_for_selector('#geometry option[value^="bundled:"]', state="attached")
         pg.posts = []  # type: ignore[attr-defined]
-        pg.on("request", lambda r: r.method == "POST" and pg.posts.append(r))
+        pg.workspace = url.workspace  # type: ignore[attr-defined]
+        pg.on("request", lambda r: r.method in ("POST", "PUT") and pg.posts.append(r))
         yield pg
         assert pg.errors == []
 
 
 def posts(page, path: str) -> list:
     return [r for r in page.posts if r.url.endswith(path) or f"{path}?" in r.url]
+
+
+def uploads(page) -> list:
+    """The mesh uploads: PUTs into the workspace's assets/ (never POST /api/meshes here)."""
+    assert posts(page, "/api/meshes") == []
+    return [r for r in page.posts if r.method == "PUT" and "/api/assets/" in r.url]
+
+
+def mesh_of(request) -> dict:
+    return request.response().json()["mesh"]
 
 
 def pixels(page) -> np.ndarray:
@@ -86,7 +99,7 @@ def test_bundled_meshes_render_and_leave_the_graph_alone(page):
     page.evaluate(f"{ED}.undo()")
     assert page.evaluate(f"{ED}.graph()") == graph
     assert page.evaluate(f"{ED}.scene()")["geometry"]["source"] == "bundled:shader_ball"
-    assert posts(page, "/api/meshes") == []
+    assert uploads(page) == []
     body = choose(page, "torus")
     assert body["scene"]["geometry"] == "torus"
 
@@ -104,9 +117,10 @@ def test_upload_once_render_and_choose_again(page, tmp_path):
     page.evaluate(f"{ED}.ready()")
     assert json.loads(req.value.post_data)["scene"]["geometry"] == {"type": "mesh",
                                                                     "source": mesh_id}
-    (sent,) = posts(page, "/api/meshes")
+    (sent,) = uploads(page)
     # (Playwright does not record a Blob body: the answer's id is its sha256)
-    assert "filename=my%20box.obj" in sent.url and sent.response().json()["id"] == mesh_id
+    assert sent.url.endswith("/api/assets/my%20box.obj") and mesh_of(sent)["id"] == mesh_id
+    assert (page.workspace / "assets" / "my box.obj").read_bytes() == data
     assert page.input_value("#geometry") == mesh_id
     assert page.locator(f'#geometry-uploaded option[value="{mesh_id}"]').count() == 1
     assert "12 triangles" in page.inner_text("#mesh-status")
@@ -116,7 +130,7 @@ def test_upload_once_render_and_choose_again(page, tmp_path):
     choose(page, "sphere")
     body = choose(page, mesh_id)
     assert body["scene"]["geometry"]["source"] == mesh_id
-    assert len(posts(page, "/api/meshes")) == 1  # chosen again: not uploaded again
+    assert len(uploads(page)) == 1  # chosen again: not uploaded again
     assert np.array_equal(pixels(page), box)
 
 
@@ -132,7 +146,8 @@ def test_a_refused_upload_shows_the_service_message(page, tmp_path):
     assert "broken.obj" in page.inner_text("#toast")
     assert page.input_value("#geometry") == "cube"
     assert page.evaluate(f"{ED}.scene()")["geometry"] == "cube"
-    assert len(posts(page, "/api/meshes")) == 1
+    assert len(uploads(page)) == 1
+    assert not (page.workspace / "assets" / "broken.obj").exists()  # refused: not kept
 
 
 def test_a_forgotten_mesh_is_uploaded_again_once(page, tmp_path):
@@ -160,8 +175,9 @@ def test_a_forgotten_mesh_is_uploaded_again_once(page, tmp_path):
     page.wait_for_function(f"{ED}.previews() > {n}", timeout=60_000)
     page.evaluate(f"{ED}.ready()")
     assert forgotten == [True]
-    uploads = posts(page, "/api/meshes")
-    assert [r.response().json()["id"] for r in uploads] == [mesh_id, mesh_id]
+    sent = uploads(page)
+    assert [mesh_of(r)["id"] for r in sent] == [mesh_id, mesh_id]
+    assert [r.response().status for r in sent] == [201, 200]  # the same bytes: kept as they are
     renders = [json.loads(r.post_data) for r in posts(page, "/api/render")]
     assert [r["scene"]["geometry"]["source"] for r in renders[-2:]] == [mesh_id, mesh_id]
     shown_ok(page)

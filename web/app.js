@@ -3,14 +3,16 @@
 // Every edit re-renders: one request in flight, the newest graph next (preview.js Pump).
 
 import { getJSON, postJSON, debounce } from "./api.js";
-import { buildNodes, failingConditions, showProblems } from "./controls.js";
+import { buildNodes, failingConditions, setAssetUpload, showProblems } from "./controls.js";
 import { contract } from "./contract.js";
-import { dropDraft, keepDraft, readDraft, writeDraft } from "./drafts.js";
+import { jsonPanel } from "./document.js";
 import { wireExport } from "./exportmenu.js";
+import { Files } from "./files.js";
 import { OUTPUTS_ID, emptyGraph, formatJSON } from "./graphdoc.js";
 import {
   PreviewPump, Pump, bakeNodeURL, channelFigures, engineText, problemsOf, statsHTML,
 } from "./preview.js";
+import { meshes } from "./meshes.js";
 import { postRender, sceneJSON, wireScene } from "./scene.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -19,6 +21,16 @@ const INSPECT_ALL = 30; // with nothing selected, the inspector lists every node
 const TIME_MAX = 10;
 const LIBRARY = "@comfyorg/litegraph";
 
+let files = null; // the workspace files and drafts (files.js)
+const panel = jsonPanel({
+  graph: () => state.graph, name: () => state.name, files: () => files, showGlobal,
+  open: (graph, name, keepText) => setGraph(graph, name, { keepText }),
+  apply: (graph) => {
+    state.keepText = true;
+    if (state.editor) state.editor.apply(graph, { key: "json" });
+    else changed(graph, { structural: true });
+    state.keepText = false;
+  } });
 const state = {
   registry: new Map(),
   channels: [],
@@ -57,10 +69,16 @@ async function init() {
       holdThumbs: () => state.dragging || preview.busy,
     });
   }
+  files = new Files({ doc: { text: panel.text, graph: () => state.graph, name: () => state.name,
+                              open: panel.open }, notify: toast });
   window.texgraphEditor = contract({
     editor: state.editor, preview, graph: () => state.graph, previewed: () => preview.previewed,
-    previews: () => preview.answers, passes: preview.passes,
+    previews: () => preview.answers, passes: preview.passes, files,
     load: (g) => setGraph(g, (g && g.name) || "graph") });
+  if (await files.start()) {
+    setAssetUpload((file) => files.uploadAsset(file));
+    meshes.send = async (blob, name) => (await files.ws.uploadAsset(blob, name)).mesh;
+  }
 
   const picker = $("#example");
   picker.replaceChildren(...examples.examples.map((ex) => {
@@ -79,7 +97,7 @@ async function init() {
     }
   });
   wireControls();
-  offerDraft();
+  files.offerDraft((graph, name) => setGraph(graph, name));
   const hash = new URLSearchParams(location.hash.slice(1));
   if (hash.has("empty")) {
     setGraph(emptyGraph(), "untitled");
@@ -97,6 +115,7 @@ async function init() {
 async function loadExample(name) {
   try {
     setGraph(await getJSON(`/api/examples/${encodeURIComponent(name)}`), name);
+    files.detached();
     history.replaceState(null, "", `#example=${encodeURIComponent(name)}`);
   } catch (err) {
     showGlobal([{ text: `could not load example ${name}: ${err.message}` }]);
@@ -119,8 +138,8 @@ function changed(doc, info) {
   $("#node-count").textContent = `(${Object.keys(doc.nodes || {}).length})`;
   $("#animated").hidden = !isAnimated(doc);
   if (info.structural) buildInspector();
-  if (!state.keepText) writeJSON();
-  if (!info.loaded) keepDraft(state.name, doc);
+  if (!state.keepText) panel.write();
+  if (!info.loaded) files.edited(doc);
   // a moved node changes ui only: the engine's graph and so the preview stay as they are
   if (engineText(doc) === preview.previewed && !preview.busy) return;
   preview.request();
@@ -180,39 +199,6 @@ function setParam(nodeId, name, value) {
 function jumpTo(nodeId) {
   if (state.editor) state.editor.view.select([nodeId]);
 }
-
-// ------------------------------------------------------------------ JSON panel
-function writeJSON() {
-  const box = $("#json");
-  if (document.activeElement === box) return; // never clobber what the user is typing
-  box.value = formatJSON(state.graph);
-  box.classList.remove("invalid");
-  jsonStatus("");
-}
-
-function jsonStatus(text, error = false) {
-  const s = $("#json-status");
-  s.textContent = text;
-  s.classList.toggle("error", error);
-}
-
-const onJSONEdit = debounce(() => {
-  const box = $("#json");
-  let graph;
-  try {
-    graph = JSON.parse(box.value);
-  } catch (err) {
-    box.classList.add("invalid");
-    jsonStatus(`JSON: ${err.message}`, true);
-    return;
-  }
-  box.classList.remove("invalid");
-  jsonStatus("edited");
-  state.keepText = true;
-  if (state.editor) state.editor.apply(graph, { key: "json" });
-  else changed(graph, { structural: true });
-  state.keepText = false;
-}, 350);
 
 // ------------------------------------------------------------------ rendering
 // While a slider is held the preview is progressive: a coarse pass sized from the last full
@@ -313,11 +299,18 @@ function toast(text, kind = "info") {
 
 // ------------------------------------------------------------------ controls
 function wireControls() {
-  $("#json").addEventListener("input", onJSONEdit);
-  $("#json").addEventListener("blur", () => { if (!$("#json").classList.contains("invalid")) writeJSON(); });
-  $("#download").addEventListener("click", download);
-  $("#upload").addEventListener("change", upload);
-  $("#new").addEventListener("click", () => setGraph(emptyGraph(), "untitled"));
+  panel.wire();
+  $("#new").addEventListener("click", () => { setGraph(emptyGraph(), "untitled"); files.detached(); });
+  $("#files-open").addEventListener("click", () => files.browse());
+  $("#save").addEventListener("click", () => files.save());
+  $("#save-as").addEventListener("click", () => files.saveAs());
+  document.addEventListener("keydown", (e) => {
+    if ((e.ctrlKey || e.metaKey) && e.key.toLowerCase() === "s" && files.enabled) {
+      e.preventDefault();
+      if (e.shiftKey) files.saveAs();
+      else files.save();
+    }
+  });
   wireExport(() => state.graph, () => state.time);
   // a drag: any slider held (params, light and exposure, time); the page has no camera orbit
   document.addEventListener("pointerdown", (e) => {
@@ -385,51 +378,6 @@ async function togglePlay() {
     await new Promise((r) => requestAnimationFrame(r));
   }
   setTime(state.time);
-}
-
-/** A draft kept from an earlier tab: offer it (restore opens it; discard drops it). */
-function offerDraft() {
-  const draft = readDraft();
-  const box = $("#draft");
-  if (!draft) return;
-  const when = new Date(draft.at || 0).toLocaleString();
-  $("#draft-text").textContent = `Unsaved edits of "${draft.name || "graph"}" from ${when}.`;
-  box.hidden = false;
-  $("#draft-restore").onclick = () => {
-    box.hidden = true;
-    setGraph(draft.graph, draft.name);
-    writeDraft(draft.name, draft.graph); // still unsaved: kept until downloaded or discarded
-  };
-  $("#draft-discard").onclick = () => {
-    box.hidden = true;
-    dropDraft();
-  };
-}
-
-function download() {
-  const text = $("#json").classList.contains("invalid") ? $("#json").value
-    : formatJSON(state.graph) + "\n";
-  const a = document.createElement("a");
-  a.href = URL.createObjectURL(new Blob([text], { type: "application/json" }));
-  a.download = `${state.name || "graph"}.json`;
-  a.click();
-  dropDraft(); // saved: nothing unsaved is left
-  setTimeout(() => URL.revokeObjectURL(a.href), 1000);
-}
-
-async function upload(e) {
-  const file = e.target.files[0];
-  if (!file) return;
-  const text = await file.text();
-  e.target.value = "";
-  $("#json").value = text;
-  try {
-    setGraph(JSON.parse(text), file.name.replace(/\.json$/i, ""), { keepText: true });
-    jsonStatus(`loaded ${file.name}`);
-  } catch (err) {
-    $("#json").classList.add("invalid");
-    jsonStatus(`JSON: ${err.message}`, true);
-  }
 }
 
 init().catch((err) => showGlobal([{ text: `start-up failed: ${err.message}` }]));

@@ -5,7 +5,7 @@ import { engineText } from "./preview.js";
 import { sceneJSON } from "./scene.js";
 
 /** `editor` may be null (the canvas library is missing): the graph members still work. */
-export function contract({ editor, preview, graph, previewed, previews, passes, load }) {
+export function contract({ editor, preview, graph, previewed, previews, passes, load, files }) {
   const ed = editor;
   return {
     graph: () => JSON.parse(JSON.stringify(graph())),
@@ -36,6 +36,15 @@ export function contract({ editor, preview, graph, previewed, previews, passes, 
       if (ms !== undefined) passes.targetMs = ms;
       return passes.targetMs;
     },
+    /** The open workspace file {path, etag, dirty} (path null: none), or null without a
+     * workspace. */
+    file: () => (files && files.enabled
+      ? { path: files.file ? files.file.path : null, etag: files.file ? files.file.etag : null,
+          dirty: files.dirty } : null),
+    /** Save to the open workspace file (as the save button does); resolves true once saved. */
+    save: () => files.save(),
+    /** Open a workspace file; resolves true once opened. */
+    open: (path) => files.open(path),
     scene: () => sceneJSON(), // the preview's scene (geometry: a shape or {type: "mesh", ...})
     undo: () => ed && ed.undo(),
     redo: () => ed && ed.redo(),

@@ -9,20 +9,12 @@
 // Nothing here knows a node or param by name: the declarations say it all.
 
 import { hexToLinear, isHdr, linearToHex, stopsGradient } from "./color.js";
+import { el } from "./dom.js";
+import { stringControl } from "./filecontrol.js";
+
+export { setAssetUpload } from "./filecontrol.js";
 
 const HUGE = 1e6; // bounds beyond this are "unbounded" for a slider
-
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (k === "class") e.className = v;
-    else if (k === "text") e.textContent = v;
-    else if (k.startsWith("on")) e.addEventListener(k.slice(2), v);
-    else e.setAttribute(k, v);
-  }
-  for (const c of children) if (c != null) e.append(c);
-  return e;
-}
 
 function fmt(x) {
   return Number.isInteger(x) ? String(x) : String(Math.round(x * 1e4) / 1e4);
@@ -118,27 +110,6 @@ function seedControl(value, set) {
                                 set(parseInt(box.value, 10));
                               } });
   return [box, dice];
-}
-
-/** A text field; a `file` param also gets an "embed" button (the file as a data: URI). */
-function stringControl(p, value, set) {
-  const isFile = p.kind === "file";
-  const isData = isFile && typeof value === "string" && value.startsWith("data:");
-  const box = el("input", { type: "text", value: isData ? "" : (value ?? ""),
-                            placeholder: isData ? `embedded image (${Math.round(value.length
-                              * 0.75 / 1024)} KB)` : isFile ? "texture name" : "" });
-  box.addEventListener("change", () => set(box.value));
-  if (!isFile) return [box];
-  const file = el("input", { type: "file", accept: "image/png,image/jpeg", hidden: "" });
-  file.addEventListener("change", () => {
-    const f = file.files[0];
-    if (!f) return;
-    const reader = new FileReader();
-    reader.onload = () => set(String(reader.result));
-    reader.readAsDataURL(f);
-  });
-  const embed = el("label", { class: "button small", title: "embed an image file" }, "embed", file);
-  return [box, embed];
 }
 
 function stopsControl(value, set) {

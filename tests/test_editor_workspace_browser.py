@@ -2,11 +2,11 @@
 web/workspace.js): two browser contexts (two users: separate storage) editing one file never
 lose an edit silently (the second save gets the conflict dialog: save as, overwrite or
 reload); unsaved edits of a workspace file survive a closed tab and restore onto the file
-and version they were based on; a file that no longer validates, or is not JSON, opens as it
-is with its errors shown and is never rewritten; the files dialog lists (with thumbnails),
-opens, renames and deletes; textures uploaded through the page land in assets/; and a
-service SIGKILLed again and again while the page saves leaves the old or the new file,
-never a truncated one."""
+and version they were based on, and two tabs on two files keep both drafts; a file that no
+longer validates, or is not JSON, opens as it is with its errors shown and is never
+rewritten; the files dialog lists (with thumbnails), opens, renames and deletes; textures
+uploaded through the page land in assets/; and a service SIGKILLed again and again while
+the page saves leaves the old or the new file, never a truncated one."""
 
 from __future__ import annotations
 
@@ -150,8 +150,8 @@ def test_unsaved_edits_of_a_file_restore_onto_its_version(url):
         open_in_dialog(pg, "draft.json")
         etag = pg.evaluate(f"{ED}.file().etag")
         edited = edit(pg, "veins", "frequency", 9.5)
-        pg.wait_for_function("(JSON.parse(localStorage.getItem('texgraph:draft')) || {})"
-                             ".graph?.nodes?.veins?.params?.frequency === 9.5")
+        pg.wait_for_function("(JSON.parse(localStorage.getItem('texgraph:draft:file:draft.json'"
+                             ")) || {}).graph?.nodes?.veins?.params?.frequency === 9.5")
         tab = pg.context.new_page()
         pg.close()  # the tab closed without saving
         tab.on("pageerror", lambda e: pytest.fail(str(e)))
@@ -166,7 +166,46 @@ def test_unsaved_edits_of_a_file_restore_onto_its_version(url):
         tab.keyboard.press("Control+s")
         saved(tab)
         assert on_disk(url, "draft.json") == edited
-        assert tab.evaluate("localStorage.getItem('texgraph:draft')") is None
+        assert tab.evaluate("Object.keys(localStorage)") == []  # saved: no draft left
+
+
+def test_two_tabs_on_two_files_keep_both_drafts(url):
+    put(url, "one.json", MARBLE)
+    put(url, "two.json", MARBLE)
+    with browser_page(url) as first:
+        ready(first, url)
+        second = first.context.new_page()  # the same browser profile: one storage
+        ready(second, url)
+        open_in_dialog(first, "one.json")
+        open_in_dialog(second, "two.json")
+        one = edit(first, "veins", "frequency", 1.5)
+        first.wait_for_timeout(400)
+        two = edit(second, "veins", "frequency", 2.5)
+        second.wait_for_function("Object.keys(localStorage).length === 2")
+        tab = first.context.new_page()
+        first.close()
+        second.close()
+        ready(tab, url)
+        tab.wait_for_selector("#draft", state="visible")
+        rows = tab.locator("#draft .draft-row")
+        assert rows.count() == 2
+        assert "two.json" in rows.nth(0).inner_text()  # newest first
+        assert "one.json" in rows.nth(1).inner_text()
+        rows.nth(1).locator("button:text('restore')").click()
+        tab.wait_for_function(f"{ED}.file().path === 'one.json' && {ED}.file().dirty")
+        assert tab.evaluate(f"{ED}.graph()") == one
+        tab.click("#save")
+        saved(tab)
+        assert on_disk(url, "one.json") == one
+        assert tab.locator("#draft .draft-row").count() == 1  # two.json's is still offered
+        tab.click("#draft-restore")
+        tab.wait_for_function(f"{ED}.file().path === 'two.json' && {ED}.file().dirty")
+        assert tab.evaluate(f"{ED}.graph()") == two
+        assert tab.is_hidden("#draft")
+        tab.click("#save")
+        saved(tab)
+        assert on_disk(url, "two.json") == two
+        assert tab.evaluate("Object.keys(localStorage)") == []
 
 
 def test_files_that_do_not_validate_open_as_they_are(url):

@@ -97,7 +97,7 @@ async function init() {
     }
   });
   wireControls();
-  files.offerDraft((graph, name) => setGraph(graph, name));
+  files.offerDrafts((graph, name) => setGraph(graph, name));
   const hash = new URLSearchParams(location.hash.slice(1));
   if (hash.has("empty")) {
     setGraph(emptyGraph(), "untitled");

@@ -9,7 +9,7 @@
 
 import { el } from "./dom.js";
 import { messageOf } from "./meshes.js";
-import { dropDraft, keepDraft, readDraft, writeDraft } from "./drafts.js";
+import { dropDraft, keepDraft, readDrafts, writeDraft } from "./drafts.js";
 import { Conflict, Workspace, graphFileName } from "./workspace.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -126,11 +126,14 @@ export class Files {
     this.show(`saving ${path}…`);
     try {
       const tag = await this.ws.save(path, text, etag);
+      const before = this.file;
       this.file = { path, etag: tag };
       if (this.edits === edits) {
         this.dirty = false;
-        dropDraft(); // saved: nothing unsaved is left
+        dropDraft(before); // saved: nothing unsaved is left (under the old name either)
+        dropDraft(this.file);
       } else {
+        if (!before || before.path !== path) dropDraft(before);
         keepDraft(this.doc.name(), this.doc.graph(), this.file);
       }
       this.show();
@@ -210,7 +213,14 @@ export class Files {
     const target = graphFileName(to);
     try {
       const etag = await this.ws.rename(f.path, target, f.etag);
-      if (this.file && this.file.path === f.path) this.file = { path: target, etag };
+      if (this.file && this.file.path === f.path) {
+        const before = this.file;
+        this.file = { path: target, etag };
+        if (this.dirty) { // the draft follows the file's new name
+          dropDraft(before);
+          writeDraft(this.doc.name(), this.doc.graph(), this.file);
+        }
+      }
       this.show();
     } catch (err) {
       this.notify(`${f.path} not renamed: ${messageOf(err)}`, "refused");
@@ -223,9 +233,10 @@ export class Files {
     try {
       await this.ws.remove(f.path, f.etag);
       if (this.file && this.file.path === f.path) {
+        dropDraft(this.file);
         this.file = null; // the document stays open, now saved nowhere
         this.dirty = true;
-        keepDraft(this.doc.name(), this.doc.graph(), null);
+        writeDraft(this.doc.name(), this.doc.graph(), null);
       }
       this.show();
     } catch (err) {
@@ -272,27 +283,43 @@ export class Files {
   }
 
   // -- drafts ------------------------------------------------------------------------
-  /** A draft kept from an earlier tab: offer it (restore opens it, attached to the file
-   * and version it was based on; discard drops it). */
-  offerDraft(restore) {
-    const draft = readDraft();
+  /** The drafts kept from earlier tabs, newest first: each restore opens one (attached to
+   * the file and version it was based on), each discard drops one. */
+  offerDrafts(restore) {
     const box = $("#draft");
-    if (!draft) return;
-    const when = new Date(draft.at || 0).toLocaleString();
-    const of = draft.file ? draft.file.path : `"${draft.name || "graph"}"`;
-    $("#draft-text").textContent = `Unsaved edits of ${of} from ${when}.`;
-    box.hidden = false;
-    $("#draft-restore").onclick = () => {
-      box.hidden = true;
-      restore(draft.graph, draft.name);
-      this.file = draft.file && typeof draft.file.path === "string" ? draft.file : null;
-      this.dirty = true; // still unsaved: kept until saved, downloaded or discarded
-      writeDraft(draft.name, draft.graph, this.file);
-      this.show();
-    };
-    $("#draft-discard").onclick = () => {
-      box.hidden = true;
-      dropDraft();
-    };
+    const drafts = readDrafts();
+    const rows = drafts.map((draft, i) => {
+      const when = new Date(draft.at || 0).toLocaleString();
+      const of = draft.file ? draft.file.path : `"${draft.name || "graph"}"`;
+      const id = (part) => (i === 0 ? { id: `draft-${part}` } : {});
+      const row = el("div", { class: "draft-row", "data-key": draft.key });
+      const done = () => {
+        row.remove();
+        box.hidden = !box.children.length;
+      };
+      row.append(
+        el("span", { ...id("text"), text: `Unsaved edits of ${of} from ${when}.` }),
+        el("button", { ...id("restore"), type: "button", class: "small", text: "restore",
+                       onclick: () => {
+                         done();
+                         this.restoreDraft(draft, restore);
+                       } }),
+        el("button", { ...id("discard"), type: "button", class: "small", text: "discard",
+                       onclick: () => {
+                         done();
+                         dropDraft(draft.file);
+                       } }));
+      return row;
+    });
+    box.replaceChildren(...rows);
+    box.hidden = !rows.length;
+  }
+
+  restoreDraft(draft, restore) {
+    restore(draft.graph, draft.name);
+    this.file = draft.file && typeof draft.file.path === "string" ? draft.file : null;
+    this.dirty = true; // still unsaved: kept until saved, downloaded or discarded
+    writeDraft(draft.name, draft.graph, this.file);
+    this.show();
   }
 }

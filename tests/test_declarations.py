@@ -68,6 +68,9 @@ ALLOWED = {
     ("web/controls.js", "gradient"): "the CSS class of a colour-ramp bar",
     ("web/scene.js", "direction"): "the scene light's direction field",
     ("web/scene.js", "input"): "input events of the scene controls",
+    ("web/filecontrol.js", "input"): "the HTML element (text and file fields)",
+    ("web/document.js", "input"): "input events of the JSON panel",
+    ("server/routers/assets.py", "kind"): "an uploaded asset's kind (texture or mesh)",
 }
 
 

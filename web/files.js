@@ -16,8 +16,8 @@ const $ = (sel) => document.querySelector(sel);
 const THUMB = 64;
 const enc = (path) => path.split("/").map(encodeURIComponent).join("/");
 
-/** The #ask dialog: `text`, and a name field when `value` is a string; resolves to the
- * name (or true) on ok, null on cancel. */
+/** The #ask dialog: `text`, and a name field holding the initial name when one is given
+ * (a string); resolves to the name (or true) on ok, null on cancel. */
 export function ask(text, value = null, ok = "ok") {
   const dlg = $("#ask");
   const input = $("#ask-input");

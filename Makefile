@@ -86,8 +86,11 @@ compare: $(STAMP)
 figures: $(STAMP)
 	$(PY) tools/figures.py
 
+# docs/nodes.md from the node registry, docs/api.md from the public names' docstrings (pdoc's
+# doc model); tests/test_docs.py fails when either is stale.
 docs: $(STAMP)
 	$(PY) tools/gen_docs.py
+	$(PY) tools/gen_api_docs.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

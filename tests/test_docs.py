@@ -1,5 +1,6 @@
-"""Docs generated from the registry are current; README starts with the two commands; every
-relative link and image in README.md and docs/ names a file that exists."""
+"""Docs generated from the registry (docs/nodes.md) and from the docstrings (docs/api.md) are
+current; README starts with the two commands; every relative link and image in README.md and
+docs/ names a file that exists."""
 
 import sys
 from pathlib import Path
@@ -13,6 +14,19 @@ def test_node_reference_is_generated_from_the_registry():
 
     current = (ROOT / "docs" / "nodes.md").read_text()
     assert current == node_reference(), "docs/nodes.md is stale: run `make docs`"
+
+
+def test_api_reference_is_generated_from_the_docstrings():
+    from gen_api_docs import api_reference
+
+    import texgraph
+
+    text = api_reference()  # pdoc missing fails here: it is in the dev extra
+    current = (ROOT / "docs" / "api.md").read_text()
+    assert current == text, "docs/api.md is stale: run `make docs`"
+    for name in texgraph.__all__:  # every public name, with its signature and docstring
+        assert f"## `texgraph.{name}" in text, name
+    assert " at 0x" not in text and str(ROOT) not in text  # no addresses, no local paths
 
 
 def test_readme_opens_with_make_run_and_make_test():

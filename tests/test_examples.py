@@ -64,3 +64,22 @@ def test_layered_is_a_stack_of_several_maps():
     g = texgraph.load(EX / "layered.json")
     stacks = [n for n in g.nodes.values() if n.type == "layers"]
     assert stacks and len(stacks[0].params["layers"]) >= 3
+
+
+# Regression goldens through texgraph's own pytest plugin (texgraph.testing, docs/testing.md):
+# tests/golden/<example>/ holds each channel's values as baked (and a PNG to look at), and the
+# render's; `pytest --texgraph-update` rewrites them after an intended change.
+GOLDEN = ["marble", "wood", "layered"]
+
+
+@pytest.mark.parametrize("name", GOLDEN)
+def test_example_matches_its_golden(name, texgraph_engine):
+    from texgraph.testing import assert_bake_matches, assert_render_matches
+
+    graph = EX / f"{name}.json"
+    comparisons = assert_bake_matches(graph, f"golden/{name}", size=(32, 32),
+                                      engine=texgraph_engine)
+    assert {c.name for c in comparisons} == set(texgraph.load(graph).outputs)
+    assert texgraph_engine.last.nodes_evaluated > 0  # this test's own engine did the work
+    assert_render_matches(graph, f"golden/{name}", size=(32, 32), engine=texgraph_engine,
+                          tolerance={"max_abs": 2e-3, "rmse": 2e-4, "delta_e": 0.5})

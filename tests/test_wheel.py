@@ -78,6 +78,7 @@ def _run(installed, *args, timeout=600):
 
 def test_wheel_holds_every_module_the_examples_and_the_page(installed):
     names = set(zipfile.ZipFile(installed["wheel"]).namelist())
+    assert "texgraph/py.typed" in names  # PEP 561: type checkers read texgraph's annotations
     for pkg in ("texgraph", "server"):
         for path in (ROOT / pkg).rglob("*.py"):
             assert path.relative_to(ROOT).as_posix() in names, path

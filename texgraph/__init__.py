@@ -7,6 +7,8 @@
 """
 # ruff: noqa: E402  (the kernel cache is configured before any kernel module is imported)
 
+import typing as _typing
+
 from texgraph import _moved
 from texgraph.kernels import compile_cache as _compile_cache
 
@@ -36,5 +38,8 @@ __version__ = "0.2.0"
 _moved.install()
 
 
-def __getattr__(name: str):
-    raise _moved.moved_attribute(__name__, name)
+if not _typing.TYPE_CHECKING:  # hidden from type checkers, for which it would make any name valid
+    def __getattr__(name: str) -> object:
+        """The old names of 0.1 (``texgraph.EvalStats``, ``texgraph.graph``...), for one
+        release, with a DeprecationWarning naming the new one (``texgraph/_moved.py``)."""
+        return _moved.moved_attribute(__name__, name)

@@ -66,22 +66,35 @@ result is finite.
 
 from __future__ import annotations
 
+from typing import Any, Literal, cast
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from texgraph.kernels import cells as _cells
 from texgraph.kernels import gradient_noise as _k
 from texgraph.kernels.lowlevel import readonly as _ro
+from texgraph.kernels.octave_fade import FBM, RIDGED, TURBULENCE
 from texgraph.kernels.parallel import run
 
 MAX_OCTAVES = _k.MAX_OCTAVES
-_IDENT = _ro(np.hstack([np.eye(3), np.zeros((3, 1))]))
-_NO_FW = _ro(np.zeros(1, np.float32))
+_IDENT: np.ndarray = _ro(np.hstack([np.eye(3), np.zeros((3, 1))]))
+_NO_FW: np.ndarray = _ro(np.zeros(1, np.float32))
+
+Precision = Literal["auto", "single", "double"]
+"""``"single"``: float32 after the lattice split, ``"double"``: float64, ``"auto"``: double for
+all-scalar coordinates, else single (module doc)."""
+Noise = np.ndarray | np.floating[Any]
+"""A noise result: an array of the coordinates' broadcast shape, or a numpy scalar (float32
+or float64, per ``precision``) for all-scalar coordinates."""
+_Float = type[np.float32] | type[np.float64]
 
 __all__ = ["MAX_OCTAVES", "perlin2", "perlin3", "perlin4", "fbm3", "fbm4", "turbulence3",
-           "turbulence4", "ridged3", "ridged4", "cells3"]
+           "turbulence4", "ridged3", "ridged4", "cells3", "Precision", "Noise"]
 
 
-def _coords(args, dims: int, precision: str):
+def _coords(args: tuple[ArrayLike | None, ...], dims: int, precision: str
+            ) -> tuple[np.ndarray, np.ndarray | None, tuple[int, ...], _Float]:
     """(p (N, 3) float64, w (N,) float64 or None, shape, dtype) from the coordinate args."""
     if precision not in ("auto", "single", "double"):
         raise ValueError(f"precision must be 'auto', 'single' or 'double', got {precision!r}")
@@ -94,7 +107,7 @@ def _coords(args, dims: int, precision: str):
         if dims == 3:  # the kernels read (N, >= 3) rows directly: no copy for C-ordered input
             return np.ascontiguousarray(pts.reshape(-1, 3)), None, shape, \
                 (np.float64 if double else np.float32)
-        cols = [pts[..., k] for k in range(dims)]
+        cols: list[np.ndarray] | tuple[np.ndarray, ...] = [pts[..., k] for k in range(dims)]
         scalar = False
     else:
         if any(a is None for a in args):
@@ -112,19 +125,19 @@ def _coords(args, dims: int, precision: str):
     return p, w, shape, (np.float64 if double else np.float32)
 
 
-def _finish(out: np.ndarray, shape):
+def _finish(out: np.ndarray, shape: tuple[int, ...]) -> Noise:
     out = out.reshape(shape)
-    return out[()] if out.ndim == 0 else out
+    return cast("np.floating[Any]", out[()]) if out.ndim == 0 else out
 
 
-def _int(value, name: str, lo: int = 0) -> int:
+def _int(value: float, name: str, lo: int = 0) -> int:
     v = int(value)
     if v != value or v < lo:
         raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
     return v
 
 
-def _footprint(footprint, shape, n: int) -> np.ndarray:
+def _footprint(footprint: ArrayLike | None, shape: tuple[int, ...], n: int) -> np.ndarray:
     if footprint is None:
         return _NO_FW
     fw = np.asarray(footprint, np.float64)
@@ -136,8 +149,10 @@ def _footprint(footprint, shape, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.clip(fw, 0.0, 1e30), np.float32)
 
 
-def _fractal(args, dims, mode, octaves, lacunarity, gain, seed, period, footprint, precision,
-             offset=1.0, feedback=2.0):
+def _fractal(args: tuple[ArrayLike | None, ...], dims: int, mode: int, octaves: float,
+             lacunarity: float, gain: float, seed: int, period: int,
+             footprint: ArrayLike | None, precision: str, offset: float = 1.0,
+             feedback: float = 2.0) -> Noise:
     octaves = float(octaves)
     if not 0.0 <= octaves <= MAX_OCTAVES:
         raise ValueError(f"octaves must be in [0, {MAX_OCTAVES}], got {octaves}")
@@ -162,69 +177,90 @@ def _fractal(args, dims, mode, octaves, lacunarity, gain, seed, period, footprin
     return _finish(out, shape)
 
 
-def perlin2(x, y=None, *, seed=0, period=0, precision="auto"):
+def perlin2(x: ArrayLike, y: ArrayLike | None = None, *, seed: int = 0, period: int = 0,
+            precision: Precision = "auto") -> Noise:
     """Perlin noise on the plane: perlin3(x, y, 0). Points form: p (..., 2)."""
     if y is None:
         pts = np.asarray(x, np.float64)
         if pts.ndim == 0 or pts.shape[-1] != 2:
             raise ValueError("a single coordinate argument must be points of shape (..., 2)")
         x, y = pts[..., 0], pts[..., 1]
-    return _fractal((x, y, 0.0), 3, _k.FBM, 1.0, 2.0, 0.5, seed, period, None, precision)
+    return _fractal((x, y, 0.0), 3, FBM, 1.0, 2.0, 0.5, seed, period, None, precision)
 
 
-def perlin3(x, y=None, z=None, *, seed=0, period=0, precision="auto"):
-    """Ken Perlin's improved noise (2002); seed 0 reproduces the reference exactly."""
-    return _fractal((x, y, z), 3, _k.FBM, 1.0, 2.0, 0.5, seed, period, None, precision)
+def perlin3(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None, *,
+            seed: int = 0, period: int = 0, precision: Precision = "auto") -> Noise:
+    """Ken Perlin's improved noise (2002); seed 0 reproduces the reference exactly.
+    Coordinates are in lattice units (one cell per unit); the result is within about
+    [-1, 1] (module doc: calling conventions, ranges)."""
+    return _fractal((x, y, z), 3, FBM, 1.0, 2.0, 0.5, seed, period, None, precision)
 
 
-def perlin4(x, y=None, z=None, w=None, *, seed=0, period=0, precision="auto"):
+def perlin4(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None,
+            w: ArrayLike | None = None, *, seed: int = 0, period: int = 0,
+            precision: Precision = "auto") -> Noise:
     """4-D improved noise (w is usually time * speed); smooth (C2) in all four coordinates."""
-    return _fractal((x, y, z, w), 4, _k.FBM, 1.0, 2.0, 0.5, seed, period, None, precision)
+    return _fractal((x, y, z, w), 4, FBM, 1.0, 2.0, 0.5, seed, period, None, precision)
 
 
-def fbm3(x, y=None, z=None, *, octaves=6.0, lacunarity=2.0, gain=0.5, seed=0, period=0,
-         footprint=None, precision="auto"):
+def fbm3(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None, *,
+         octaves: float = 6.0, lacunarity: float = 2.0, gain: float = 0.5, seed: int = 0,
+         period: int = 0, footprint: ArrayLike | None = None, precision: Precision = "auto"
+         ) -> Noise:
     """Fractional Brownian motion: sum of gain**i * noise(p * lacunarity**i + shift_i)."""
-    return _fractal((x, y, z), 3, _k.FBM, octaves, lacunarity, gain, seed, period, footprint,
+    return _fractal((x, y, z), 3, FBM, octaves, lacunarity, gain, seed, period, footprint,
                     precision)
 
 
-def fbm4(x, y=None, z=None, w=None, *, octaves=6.0, lacunarity=2.0, gain=0.5, seed=0,
-         period=0, footprint=None, precision="auto"):
+def fbm4(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None,
+         w: ArrayLike | None = None, *, octaves: float = 6.0, lacunarity: float = 2.0,
+         gain: float = 0.5, seed: int = 0, period: int = 0, footprint: ArrayLike | None = None,
+         precision: Precision = "auto") -> Noise:
     """fbm3 over 4-D noise; fbm4(x, y, z, 0) == fbm3(x, y, z)."""
-    return _fractal((x, y, z, w), 4, _k.FBM, octaves, lacunarity, gain, seed, period,
+    return _fractal((x, y, z, w), 4, FBM, octaves, lacunarity, gain, seed, period,
                     footprint, precision)
 
 
-def turbulence3(x, y=None, z=None, *, octaves=6.0, lacunarity=2.0, gain=0.5, seed=0, period=0,
-                footprint=None, precision="auto"):
+def turbulence3(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None, *,
+                octaves: float = 6.0, lacunarity: float = 2.0, gain: float = 0.5,
+                seed: int = 0, period: int = 0, footprint: ArrayLike | None = None,
+                precision: Precision = "auto") -> Noise:
     """Perlin's turbulence: sum of gain**i * |noise(...)| (>= 0)."""
-    return _fractal((x, y, z), 3, _k.TURBULENCE, octaves, lacunarity, gain, seed, period,
+    return _fractal((x, y, z), 3, TURBULENCE, octaves, lacunarity, gain, seed, period,
                     footprint, precision)
 
 
-def turbulence4(x, y=None, z=None, w=None, *, octaves=6.0, lacunarity=2.0, gain=0.5, seed=0,
-                period=0, footprint=None, precision="auto"):
+def turbulence4(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None,
+                w: ArrayLike | None = None, *, octaves: float = 6.0, lacunarity: float = 2.0,
+                gain: float = 0.5, seed: int = 0, period: int = 0,
+                footprint: ArrayLike | None = None, precision: Precision = "auto") -> Noise:
     """turbulence3 over 4-D noise."""
-    return _fractal((x, y, z, w), 4, _k.TURBULENCE, octaves, lacunarity, gain, seed, period,
+    return _fractal((x, y, z, w), 4, TURBULENCE, octaves, lacunarity, gain, seed, period,
                     footprint, precision)
 
 
-def ridged3(x, y=None, z=None, *, octaves=6.0, lacunarity=2.0, gain=0.5, offset=1.0,
-            feedback=2.0, seed=0, period=0, footprint=None, precision="auto"):
+def ridged3(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None, *,
+            octaves: float = 6.0, lacunarity: float = 2.0, gain: float = 0.5,
+            offset: float = 1.0, feedback: float = 2.0, seed: int = 0, period: int = 0,
+            footprint: ArrayLike | None = None, precision: Precision = "auto") -> Noise:
     """Musgrave's ridged multifractal (>= 0): sharp crests where the noise crosses zero."""
-    return _fractal((x, y, z), 3, _k.RIDGED, octaves, lacunarity, gain, seed, period,
+    return _fractal((x, y, z), 3, RIDGED, octaves, lacunarity, gain, seed, period,
                     footprint, precision, offset, feedback)
 
 
-def ridged4(x, y=None, z=None, w=None, *, octaves=6.0, lacunarity=2.0, gain=0.5, offset=1.0,
-            feedback=2.0, seed=0, period=0, footprint=None, precision="auto"):
+def ridged4(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None,
+            w: ArrayLike | None = None, *, octaves: float = 6.0, lacunarity: float = 2.0,
+            gain: float = 0.5, offset: float = 1.0, feedback: float = 2.0, seed: int = 0,
+            period: int = 0, footprint: ArrayLike | None = None, precision: Precision = "auto"
+            ) -> Noise:
     """ridged3 over 4-D noise."""
-    return _fractal((x, y, z, w), 4, _k.RIDGED, octaves, lacunarity, gain, seed, period,
+    return _fractal((x, y, z, w), 4, RIDGED, octaves, lacunarity, gain, seed, period,
                     footprint, precision, offset, feedback)
 
 
-def cells3(x, y=None, z=None, *, jitter=1.0, seed=0, period=0, precision="auto"):
+def cells3(x: ArrayLike, y: ArrayLike | None = None, z: ArrayLike | None = None, *,
+           jitter: float = 1.0, seed: int = 0, period: int = 0, precision: Precision = "auto"
+           ) -> tuple[Noise, Noise, Noise]:
     """Worley noise: (f1, f2, id) -- distances to the nearest and second-nearest feature
     point (one per unit cell, ``jitter`` in [0, 1] how far it may stray from the cell centre)
     and the nearest cell's id in [0, 1). f2 - f1 gives cell borders."""

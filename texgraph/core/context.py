@@ -23,15 +23,27 @@ from __future__ import annotations
 
 import functools
 import hashlib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 DIFFERENTIAL_FRACTION = 0.125  # default finite-difference step, in footprints
 
 
 @dataclass(frozen=True, eq=False)
 class EvalContext:
+    """N samples to evaluate a graph on (the module doc gives the conventions): ``uv``
+    (N, 2) float64 texture coordinates (v up), ``p`` (N, 3) float64 object-space positions,
+    the footprint ``duv_dx`` / ``duv_dy`` (N, 2) float32 (uv change per sample step along
+    the two sample axes) and ``dp_width`` (N,) float32 (sample spacing in object units), the
+    tangents ``dpdu`` / ``dpdv`` (N, 3) float32, ``time`` in seconds, ``grid`` (H, W) when
+    the samples are a row-major image, and ``key``, a name for the samples (equal keys
+    promise equal arrays; empty: a hash of the arrays is computed). Frozen; ValueError for
+    arrays of the wrong shape or a non-finite time. Build one with ``grid_context`` (a
+    bake's pixels) or ``points_context`` (any points)."""
+
     uv: np.ndarray
     p: np.ndarray
     duv_dx: np.ndarray
@@ -70,6 +82,7 @@ class EvalContext:
 
     @property
     def n(self) -> int:
+        """The number of samples, N."""
         return int(self.uv.shape[0])
 
     @property
@@ -85,9 +98,11 @@ class EvalContext:
         """Isotropic uv footprint (N,) float32: the longer of the two sample steps."""
         a = np.hypot(self.duv_dx[:, 0], self.duv_dx[:, 1])
         b = np.hypot(self.duv_dy[:, 0], self.duv_dy[:, 1])
-        return np.maximum(a, b).astype(np.float32)
+        out: np.ndarray = np.maximum(a, b).astype(np.float32)
+        return out
 
     def with_time(self, time: float) -> EvalContext:
+        """The same samples (the same arrays and key) at ``time`` seconds."""
         parts = [c.with_time(time) if c is not None else None for c in (self.head, self.tail)]
         out = EvalContext(self.uv, self.p, self.duv_dx, self.duv_dy, self.dp_width,
                           self.dpdu, self.dpdv, float(time), self.grid, self.key, self.family,
@@ -98,7 +113,7 @@ class EvalContext:
             object.__setattr__(out.tail, "parent", out)
         return out
 
-    def shifted(self, du, dv, tag: str) -> EvalContext:
+    def shifted(self, du: ArrayLike, dv: ArrayLike, tag: str) -> EvalContext:
         """The same samples moved by (du, dv) in uv (scalars or (N,) arrays) and along the
         tangents in p. ``tag`` names the shift in the new key (same tag => same shift)."""
         du = np.broadcast_to(np.asarray(du, np.float64), (self.n,))
@@ -126,7 +141,7 @@ class EvalContext:
         context and its ``tail`` the two shifted copies (2N samples). Built once per step
         for this context and the copies ``with_time`` makes of it (a node reading a
         differential input asks for it on every evaluation)."""
-        memo = self.__dict__.setdefault("_stacks", {})
+        memo: dict[float, EvalContext] = self.__dict__.setdefault("_stacks", {})
         key = float(step)
         if key not in memo:
             memo[key] = self._build_stack(key)
@@ -155,10 +170,10 @@ class EvalContext:
             rows = slice(k * n, (k + 1) * n)
             np.add(self.uv, np.stack([du, dv], axis=1), out=full["uv"][rows])
             full["p"][rows] = self.p + dpdu * du[:, None] + dpdv * dv[:, None]
-        tail = EvalContext(*(full[f][n:] for f in _FIELDS), time=self.time, grid=None,
-                           key=f"{self.key}+{tag}tail", family=self._derived(tag + "tail"))
-        stack = EvalContext(*(full[f] for f in _FIELDS), time=self.time, grid=None,
-                            key=f"{self.key}+{tag}stack", family=self._derived(tag + "stack"))
+        tail = _of_fields({f: full[f][n:] for f in _FIELDS}, self.time, f"{self.key}+{tag}tail",
+                          self._derived(tag + "tail"))
+        stack = _of_fields(full, self.time, f"{self.key}+{tag}stack",
+                           self._derived(tag + "stack"))
         object.__setattr__(stack, "head", self)
         object.__setattr__(stack, "tail", tail)
         object.__setattr__(tail, "parent", stack)
@@ -176,6 +191,13 @@ class EvalContext:
 _FIELDS = ("uv", "p", "duv_dx", "duv_dy", "dp_width", "dpdu", "dpdv")
 
 
+def _of_fields(a: Mapping[str, np.ndarray], time: float, key: str, family: str
+               ) -> EvalContext:
+    """A context (no grid) of the arrays named by ``_FIELDS``."""
+    return EvalContext(a["uv"], a["p"], a["duv_dx"], a["duv_dy"], a["dp_width"], a["dpdu"],
+                       a["dpdv"], time=time, grid=None, key=key, family=family)
+
+
 def _hash_arrays(ctx: EvalContext) -> str:
     h = hashlib.blake2b(digest_size=16)
     for name in ("uv", "p", "duv_dx", "duv_dy", "dp_width", "dpdu", "dpdv"):
@@ -184,9 +206,10 @@ def _hash_arrays(ctx: EvalContext) -> str:
 
 
 Region = tuple[int, int, int, int]
+"""``(x0, y0, w, h)``: a rectangle of an image in pixels, x0 from the left, y0 from the top."""
 
 
-def check_region(width: int, height: int, region) -> Region:
+def check_region(width: int, height: int, region: Sequence[int]) -> Region:
     """``region`` = (x0, y0, w, h) in pixels of the W x H image (row 0 at the top), as ints;
     ValueError unless it is a non-empty rectangle inside the image."""
     try:
@@ -204,9 +227,12 @@ def check_region(width: int, height: int, region) -> Region:
 
 def grid_context(width: int, height: int, time: float = 0.0,
                  region: Region | None = None) -> EvalContext:
-    """The bake context of a W x H image: p = (u, v, 0), one sample per pixel centre.
-    ``region`` = (x0, y0, w, h): only those pixels (row-major, w x h), with exactly the
-    coordinates and footprints they have in the whole grid.
+    """The bake context of a W x H image (pixels), at ``time`` seconds: one sample per pixel
+    centre, row-major from the top row, u = (col + 0.5) / W, v = 1 - (row + 0.5) / H,
+    p = (u, v, 0); the footprint is one pixel. ``region`` = (x0, y0, w, h) in pixels (x0
+    from the left, y0 from the top): only those pixels (row-major, w x h), with exactly the
+    coordinates and footprints they have in the whole grid. ValueError for an empty size or
+    a region outside the image.
 
     The constant fields (footprints, tangents) are read-only broadcast views, and the last few
     grids are memoised (``with_time`` shares their arrays), so repeated bakes of one size do
@@ -225,14 +251,14 @@ def _grid(width: int, height: int, region: Region) -> EvalContext:
     n = w * h
     u = (np.arange(x0, x0 + w, dtype=np.float64) + 0.5) / width
     v = 1.0 - (np.arange(y0, y0 + h, dtype=np.float64) + 0.5) / height
-    uv = np.empty((h, w, 2))
-    uv[..., 0] = u[None, :]
-    uv[..., 1] = v[:, None]
-    p = np.zeros((h, w, 3))
-    p[..., :2] = uv
-    uv, p = uv.reshape(n, 2), p.reshape(n, 3)
+    uv_img = np.empty((h, w, 2))
+    uv_img[..., 0] = u[None, :]
+    uv_img[..., 1] = v[:, None]
+    p_img = np.zeros((h, w, 3))
+    p_img[..., :2] = uv_img
+    uv, p = uv_img.reshape(n, 2), p_img.reshape(n, 3)
 
-    def const(values, shape):
+    def const(values: float | list[float], shape: tuple[int, ...]) -> np.ndarray:
         return np.broadcast_to(np.asarray(values, np.float32), shape)
 
     ctx = EvalContext(uv, p, const([1.0 / width, 0.0], (n, 2)),
@@ -254,7 +280,8 @@ def _mix64(z: np.ndarray) -> np.ndarray:
     """splitmix64's finaliser (Steele et al. 2014) on uint64 arrays (wrapping arithmetic)."""
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
+    out: np.ndarray = z ^ (z >> np.uint64(31))
+    return out
 
 
 def jitter(pixel: np.ndarray, count: int, seed: int, axis: int) -> np.ndarray:
@@ -266,7 +293,8 @@ def jitter(pixel: np.ndarray, count: int, seed: int, axis: int) -> np.ndarray:
     key = np.uint64(((int(seed) * 2 + axis) * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF)
     with np.errstate(over="ignore"):
         bits = _mix64(idx * np.uint64(0x9E3779B97F4A7C15) + key)
-    return (bits >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+    out: np.ndarray = (bits >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+    return out
 
 
 def supersampled_grid_context(width: int, height: int, n: int, time: float = 0.0,
@@ -306,14 +334,21 @@ def supersampled_grid_context(width: int, height: int, n: int, time: float = 0.0
                        + _region_tag(width, height, region))
 
 
-def points_context(uv: np.ndarray, p: np.ndarray, *, duv_dx=None, duv_dy=None, dp_width=None,
-                   dpdu=None, dpdv=None, time: float = 0.0, key: str = "") -> EvalContext:
-    """A context for arbitrary sample points; footprints default to zero (point sampling)."""
+def points_context(uv: ArrayLike, p: ArrayLike, *, duv_dx: ArrayLike | None = None,
+                   duv_dy: ArrayLike | None = None, dp_width: ArrayLike | None = None,
+                   dpdu: ArrayLike | None = None, dpdv: ArrayLike | None = None,
+                   time: float = 0.0, key: str = "") -> EvalContext:
+    """A context for arbitrary sample points: ``uv`` (N, 2) texture coordinates and ``p``
+    (N, 3) object-space positions (any array-like, reshaped; stored as float64). The
+    footprints ``duv_dx`` / ``duv_dy`` ((N, 2) uv per sample step) and ``dp_width`` ((N,)
+    object units) default to zero (point sampling: no band limiting), the tangents
+    ``dpdu`` / ``dpdv`` ((N, 3)) to +x and +y; all stored as float32. ``time`` in seconds;
+    ``key`` names the samples for the cache (empty: a hash of the arrays)."""
     uv = np.ascontiguousarray(uv, np.float64).reshape(-1, 2)
     p = np.ascontiguousarray(p, np.float64).reshape(-1, 3)
     n = uv.shape[0]
 
-    def vec(a, k, default):
+    def vec(a: ArrayLike | None, k: int, default: float | list[float]) -> np.ndarray:
         if a is None:
             return np.tile(np.asarray(default, np.float32), (n, 1)) if k else np.full(
                 n, default, np.float32)

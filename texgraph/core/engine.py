@@ -13,7 +13,7 @@ import contextlib
 import hashlib
 import json
 import time as _time
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -30,6 +30,7 @@ from texgraph.kernels.parallel import run
 from texgraph.kernels.pointwise import COUNT_CHUNK, count_bad
 
 FLOAT_LIMIT = np.float32(1e30)
+Results = dict[str, dict[str, np.ndarray]]  # node id -> output name -> (N, ...) array
 
 
 def convert(value: np.ndarray, src: str, dst: str) -> np.ndarray:
@@ -41,11 +42,11 @@ def convert(value: np.ndarray, src: str, dst: str) -> np.ndarray:
         dtype = np.float32 if dst == "color" else np.float64
         return np.repeat(value.astype(dtype)[:, None], 3, axis=1)
     if src == "color" and dst == "float":
-        return (value @ LUMA).astype(np.float32)
+        return np.asarray(value @ LUMA, np.float32)
     raise TypeError(f"no conversion from {src} to {dst}")
 
 
-def literal_array(value, socket: str, n: int) -> np.ndarray:
+def literal_array(value: float | Sequence[float], socket: str, n: int) -> np.ndarray:
     """A literal broadcast over n samples (a single number fills all three components)."""
     if socket == "float":
         return np.full(n, value, np.float32)
@@ -66,7 +67,7 @@ def sanitize(arr: np.ndarray) -> tuple[np.ndarray, int]:
     else:
         count = int((~np.isfinite(arr) | (np.abs(arr) > FLOAT_LIMIT)).sum())
     if count:
-        arr = np.nan_to_num(arr, nan=0.0, posinf=FLOAT_LIMIT, neginf=-FLOAT_LIMIT)
+        arr = np.nan_to_num(arr, nan=0.0, posinf=float(FLOAT_LIMIT), neginf=-float(FLOAT_LIMIT))
         np.clip(arr, -FLOAT_LIMIT, FLOAT_LIMIT, out=arr)
     return arr, count
 
@@ -117,7 +118,7 @@ def uv_readers(graph: Graph, channels: Iterable[str]) -> list[str]:
 
 
 @contextlib.contextmanager
-def blame(node_id: str, node_type: str, field: str):
+def blame(node_id: str, node_type: str, field: str) -> Iterator[None]:
     """Turn a ValueError / TypeError raised inside into an EvaluationError naming the node
     and ``field`` (e.g. a socket conversion failing on ``inputs.t``)."""
     try:
@@ -135,10 +136,11 @@ def graph_warnings(graph: Graph, evaluation: Iterable[str] = ()) -> list[str]:
 
 
 class Engine:
-    """Evaluates graphs with a shared, byte-bounded result cache (safe across threads)."""
+    """Evaluates graphs with a cache of at most ``cache_bytes`` bytes of result arrays (512 MiB
+    by default; safe across threads); the API functions share ``default_engine()``."""
 
-    def __init__(self, cache_bytes: int = 512 << 20):
-        self.cache = ResultCache(cache_bytes)
+    def __init__(self, cache_bytes: int = 512 << 20) -> None:
+        self.cache: ResultCache = ResultCache(cache_bytes)
 
     # -- hashing -----------------------------------------------------------------------
     def node_hashes(self, graph: Graph, order: list[str], time: float) -> dict[str, str]:
@@ -150,7 +152,7 @@ class Engine:
         for nid in order:
             node = graph.nodes[nid]
             spec = node.spec
-            is_timed = bool(spec.time_dependent(node.params))
+            is_timed = bool(spec.time_dependent and spec.time_dependent(node.params))
             links = []
             for name, ref in sorted(node.inputs.items()):
                 if isinstance(ref, Link):
@@ -190,12 +192,12 @@ class Engine:
         # costs a few dictionary look-ups instead of copies and clamps of every channel.
         keys = {ch: ("channel", ch, ctx.key, hashes[ref.node] + "." + ref.output
                      if isinstance(ref, Link) else repr(ref.value)) for ch, ref in roots.items()}
-        out = {ch: self.cache.get(k) for ch, k in keys.items()}
-        if all(v is not None for v in out.values()):
+        out = {ch: hit["channel"] for ch, k in keys.items() if (hit := self.cache.get(k))}
+        if len(out) == len(keys):
             stats.nodes_cached = len(self._needed(graph, root_nodes))
             stats.warnings = graph_warnings(graph)
             stats.seconds = _time.perf_counter() - t0
-            return {ch: v["channel"] for ch, v in out.items()}, stats
+            return out, stats
         with diagnostics.collect() as warnings:
             results = self._run(graph, ctx, root_nodes, stats, order, hashes)
             channels_out = {}
@@ -236,7 +238,7 @@ class Engine:
 
     def _run(self, graph: Graph, ctx: EvalContext, roots: list[str], stats: Stats,
              order: list[str] | None = None, hashes: dict[str, str] | None = None,
-             skip: str | None = None) -> dict[str, dict[str, np.ndarray]]:
+             skip: str | None = None) -> Results:
         """Evaluate ``roots`` and what they need on ``ctx``, through the cache; the node
         ``skip`` is not cached (a stack's tail rows of a node the caller caches as part of
         the whole stack)."""
@@ -253,7 +255,7 @@ class Engine:
         for links in needed.values():
             for up in links:
                 pending[up] = pending.get(up, 0) + 1
-        results: dict[str, dict[str, np.ndarray]] = {}
+        results: Results = {}
         for nid in order:
             if nid not in needed:
                 continue
@@ -266,7 +268,7 @@ class Engine:
                 results[nid] = hit
                 stats.nodes_cached += 1
                 stats.cached.append(nid)
-            elif head is not None:  # known on the stack's head: evaluate the tail only
+            elif head is not None and ctx.tail is not None:  # on the head: evaluate the tail
                 tail = self._run(graph, ctx.tail, [nid], stats, hashes=hashes, skip=nid)
                 results[nid] = {k: np.concatenate([head[k], tail[nid][k]]) for k in head}
                 self._store(graph, nid, ctx, key, results[nid], nid != skip)
@@ -279,8 +281,8 @@ class Engine:
                     results.pop(up, None)
         return results
 
-    def _store(self, graph: Graph, nid: str, ctx: EvalContext, key: tuple, value: dict,
-               store: bool) -> None:
+    def _store(self, graph: Graph, nid: str, ctx: EvalContext, key: tuple[str, str],
+               value: dict[str, np.ndarray], store: bool) -> None:
         if store:
             self.cache.put(key, value, (graph.name, nid, graph.nodes[nid].type, ctx.lineage))
 
@@ -289,7 +291,7 @@ class Engine:
         """On a stack's tail: the tail's rows (views) of the node's cached outputs on the
         whole stack (the head-hit path caches a node's tail rows only that way)."""
         up = ctx.parent
-        if up is None or graph.nodes[nid].spec.spatial == "global":
+        if up is None or up.head is None or graph.nodes[nid].spec.spatial == "global":
             return None
         whole = self.cache.get((hashes[nid], up.key))
         return None if whole is None else {k: v[up.head.n:] for k, v in whole.items()}
@@ -310,9 +312,8 @@ class Engine:
         return {r.node for name, r in node.inputs.items()
                 if isinstance(r, Link) and name not in diff}
 
-    def _eval_node(self, graph: Graph, nid: str, ctx: EvalContext,
-                   results: dict[str, dict[str, np.ndarray]], stats: Stats,
-                   hashes: dict[str, str]) -> dict[str, np.ndarray]:
+    def _eval_node(self, graph: Graph, nid: str, ctx: EvalContext, results: Results,
+                   stats: Stats, hashes: dict[str, str]) -> dict[str, np.ndarray]:
         node = graph.nodes[nid]
         spec = node.spec
         t0 = _time.perf_counter()
@@ -346,9 +347,8 @@ class Engine:
         stats.node_times[nid] = stats.node_times.get(nid, 0.0) + _time.perf_counter() - t0
         return checked
 
-    def _node_inputs(self, graph: Graph, nid: str, ctx: EvalContext,
-                     results: dict[str, dict[str, np.ndarray]], stats: Stats,
-                     hashes: dict[str, str]) -> dict[str, np.ndarray | None]:
+    def _node_inputs(self, graph: Graph, nid: str, ctx: EvalContext, results: Results,
+                     stats: Stats, hashes: dict[str, str]) -> dict[str, np.ndarray | None]:
         """The adapter's ``inputs``: each declared input converted to its socket (None for
         an unconnected context-provided one), differential inputs on the context stacked
         with the spec's ``differential_step``, then the inputs the spec's ``expand`` hook
@@ -385,13 +385,13 @@ class Engine:
         return inputs
 
     @staticmethod
-    def _input(graph: Graph, ref: Ref, socket: str, results, n: int) -> np.ndarray:
+    def _input(graph: Graph, ref: Ref, socket: str, results: Results, n: int) -> np.ndarray:
         if isinstance(ref, Literal):
             return literal_array(ref.value, socket, n)
         arr = results[ref.node][ref.output]
         return convert(arr, graph.socket_of(ref), socket)
 
-    def _channel(self, graph: Graph, ch: str, ref: Ref, results, n: int) -> np.ndarray:
+    def _channel(self, graph: Graph, ch: str, ref: Ref, results: Results, n: int) -> np.ndarray:
         spec = CHANNELS[ch]
         if isinstance(ref, Literal):
             arr = literal_array(ref.value, spec.socket, n)
@@ -408,6 +408,7 @@ _default: Engine | None = None
 
 
 def default_engine() -> Engine:
+    """The engine the API functions use when not given one (made on first use)."""
     global _default
     if _default is None:
         _default = Engine()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -23,7 +24,8 @@ class Problem:
             where.append(self.field)
         return (": ".join(where) + ": " if where else "") + self.message
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, str | None]:
+        """``{"node", "field", "message", "text"}`` (``text``: the one-line form)."""
         return {"node": self.node, "field": self.field, "message": self.message,
                 "text": str(self)}
 
@@ -31,14 +33,16 @@ class Problem:
 class GraphError(ValueError):
     """A graph (or scene) was rejected. ``problems`` lists every problem found."""
 
-    def __init__(self, problems: list[Problem] | Problem):
-        self.problems = [problems] if isinstance(problems, Problem) else list(problems)
+    def __init__(self, problems: list[Problem] | Problem) -> None:
+        self.problems: list[Problem] = [problems] if isinstance(problems, Problem) \
+            else list(problems)
         super().__init__("; ".join(str(p) for p in self.problems))
 
-    def __reduce__(self):  # pickled to and from Dask workers: rebuilt from its problems
+    def __reduce__(self) -> tuple[Any, ...]:  # pickled to Dask workers: rebuilt from problems
         return (type(self), (self.problems,))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
+        """The service's 422 body: ``{"error": "invalid graph", "problems": [...]}``."""
         return {"error": "invalid graph", "problems": [p.to_dict() for p in self.problems]}
 
 
@@ -48,12 +52,16 @@ class EvaluationError(RuntimeError):
     ``inputs.height``, ``outputs.value``), as ``node 'x' (image): params.source: ...``.
     ``message`` is what went wrong, without the location."""
 
-    def __init__(self, node: str, node_type: str, message: str, field: str | None = None):
-        self.node, self.node_type, self.field, self.message = node, node_type, field, message
+    def __init__(self, node: str, node_type: str, message: str,
+                 field: str | None = None) -> None:
+        self.node: str = node
+        self.node_type: str = node_type
+        self.field: str | None = field
+        self.message: str = message
         where = f"node {node!r} ({node_type}): " + (f"{field}: " if field else "")
         super().__init__(where + message)
 
-    def __reduce__(self):  # pickled to and from Dask workers
+    def __reduce__(self) -> tuple[Any, ...]:  # pickled to and from Dask workers
         return (type(self), (self.node, self.node_type, self.message, self.field))
 
     def problem(self) -> Problem:
@@ -66,6 +74,6 @@ class FieldError(ValueError):
     ``field`` names it (``params.source``, ``inputs.height``); the engine passes it on in
     the EvaluationError it raises."""
 
-    def __init__(self, field: str, message: str):
+    def __init__(self, field: str, message: str) -> None:
         self.field = field
         super().__init__(message)

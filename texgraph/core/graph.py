@@ -85,7 +85,10 @@ class Node:
 
 @dataclass
 class Graph:
-    """A validated graph. ``warnings``: Problems that do not stop it loading, one per set
+    """A validated graph. ``nodes``: node id -> ``Node`` (type, params with defaults
+    filled in, inputs); ``outputs``: channel name -> ``Link`` or ``Literal``; ``base_dir``:
+    the folder relative file params resolve in (the graph file's, or None); ``raw``: the
+    texgraph/1 data as given. ``warnings``: Problems that do not stop it loading, one per set
     param or input that has no effect (its ``active_if`` does not hold), in node order."""
 
     name: str
@@ -98,18 +101,32 @@ class Graph:
 
     def to_dict(self) -> dict[str, Any]:
         """The graph as texgraph/1 plain data (as written by the user, not defaults-filled)."""
-        return json.loads(json.dumps(self.raw))
+        data: dict[str, Any] = json.loads(json.dumps(self.raw))
+        return data
 
-    def save(self, path: str | os.PathLike) -> None:
+    def save(self, path: str | os.PathLike[str]) -> None:
         """Write the graph as JSON, atomically (temporary file, then rename)."""
         write_text_atomic(Path(path), json.dumps(self.raw, indent=2) + "\n")
 
     def socket_of(self, link: Link) -> str:
+        """The socket (``float``, ``color`` or ``vector``) of the node output ``link``."""
         return self.nodes[link.node].spec.output(link.output).socket  # type: ignore[union-attr]
 
+    def _repr_html_(self) -> str:
+        """Jupyter: preview, channel thumbnails and node table (texgraph.notebook)."""
+        from texgraph import notebook
 
-def load(source: str | os.PathLike | dict, *, base_dir: str | os.PathLike | None = None,
-         max_nodes: int = MAX_NODES) -> Graph:
+        return notebook.graph_html(self)
+
+    def _repr_png_(self) -> bytes | None:
+        """Jupyter: the preview render as PNG (texgraph.notebook)."""
+        from texgraph import notebook
+
+        return notebook.graph_png(self)
+
+
+def load(source: str | os.PathLike[str] | dict[str, Any], *,
+         base_dir: str | os.PathLike[str] | None = None, max_nodes: int = MAX_NODES) -> Graph:
     """A validated Graph from a file path, JSON text or a dict. Image paths are resolved
     against the graph file's folder (or ``base_dir``)."""
     if isinstance(source, dict):
@@ -159,14 +176,14 @@ def convertible(src: str, dst: str) -> bool:
     return src == dst or (src, dst) in CONVERSIONS
 
 
-def _ref(value: Any, socket: str, nodes: dict, problems: list, node: str | None,
-         fld: str) -> Ref | None:
+def _ref(value: Any, socket: str, nodes: dict[str, Any], problems: list[Problem],
+         node: str | None, fld: str) -> Ref | None:
     if isinstance(value, str):
         link, err = parse_link(value, nodes)
-        if err:
-            problems.append(Problem(node, fld, err))
+        if err or link is None:
+            problems.append(Problem(node, fld, err or f"bad link {value!r}"))
             return None
-        src = REGISTRY[nodes[link.node]["type"]].output(link.output).socket
+        src = REGISTRY[nodes[link.node]["type"]].output(link.output).socket  # type: ignore[union-attr]
         if not convertible(src, socket):
             problems.append(Problem(node, fld, f"type mismatch: {value!r} is {src}, this "
                                                f"expects {socket} and there is no conversion"))
@@ -179,7 +196,8 @@ def _ref(value: Any, socket: str, nodes: dict, problems: list, node: str | None,
         return None
 
 
-def _node(node_id: str, raw: Any, nodes: dict, problems: list) -> Node | None:
+def _node(node_id: str, raw: Any, nodes: dict[str, Any], problems: list[Problem]
+          ) -> Node | None:
     if not isinstance(raw, dict):
         problems.append(Problem(node_id, None, f"a node must be an object, got {describe(raw)}"))
         return None

@@ -28,11 +28,24 @@ too: the core and the service know no node or param by name. Those facts are:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from texgraph.core import conditions
+
+if TYPE_CHECKING:  # for the annotations only: this module imports nothing heavy
+    import numpy as np
+
+    from texgraph.core.context import EvalContext
+
+Params = dict[str, Any]
+"""A node's params: every declared param by name, validated, defaults filled in."""
+Adapter = Callable[["EvalContext", "dict[str, np.ndarray | None]", Params],
+                   "Mapping[str, np.ndarray]"]
+"""A node's kernel adapter ``fn(ctx, inputs, params) -> {output name: array}`` (module doc)."""
+Condition = tuple[str, str, Any]
+"""``(other_param, op, value)``: one condition of an ``active_if`` (texgraph.core.conditions)."""
 
 SOCKETS = ("float", "color", "vector")
 PARAM_KINDS = ("float", "int", "bool", "enum", "color", "vector", "seed", "stops", "string",
@@ -73,7 +86,7 @@ class ParamSpec:
     soft_max: float | None = None
     unit: str = ""
     choices: tuple[str, ...] = ()
-    active_if: tuple[tuple[str, str, Any], ...] = ()
+    active_if: tuple[Condition, ...] = ()
     advanced: bool = False
     animates: bool = False
     limit: str = ""
@@ -100,6 +113,9 @@ class ParamSpec:
                              "params with distinct names")
 
     def describe(self) -> dict[str, Any]:
+        """The JSON form (``/api/nodes``): name, kind, default, doc, and the optional fields
+        that are set (min, max, soft_max, unit, choices, active_if, advanced, animates,
+        limit, entry)."""
         d: dict[str, Any] = {"name": self.name, "kind": self.kind, "default": self.default,
                              "doc": self.doc}
         for key in ("min", "max", "soft_max"):
@@ -126,7 +142,8 @@ class ParamSpec:
 
 @dataclass(frozen=True)
 class InputSpec:
-    """A per-sample field input. ``default`` is the literal used when unconnected
+    """A per-sample field input. ``socket`` is one of ``SOCKETS`` (``float``, ``color``:
+    linear RGB, ``vector``). ``default`` is the literal used when unconnected
     (a float, or an RGB/vector triple), or None for "context-provided" (see module doc).
     ``active_if``: as for ``ParamSpec``, conditions on the node's params for the input to
     have any effect."""
@@ -135,10 +152,12 @@ class InputSpec:
     socket: str
     default: Any
     doc: str
-    active_if: tuple[tuple[str, str, Any], ...] = ()
+    active_if: tuple[Condition, ...] = ()
 
     def describe(self) -> dict[str, Any]:
-        d = {"name": self.name, "type": self.socket, "default": self.default, "doc": self.doc}
+        """The JSON form (``/api/nodes``): name, type (the socket), default, doc, active_if."""
+        d: dict[str, Any] = {"name": self.name, "type": self.socket, "default": self.default,
+                             "doc": self.doc}
         if self.active_if:
             d["active_if"] = conditions.describe(self.active_if)
         return d
@@ -146,11 +165,15 @@ class InputSpec:
 
 @dataclass(frozen=True)
 class OutputSpec:
+    """One output of a node: its ``name``, ``socket`` (one of ``SOCKETS``: ``float`` (N,)
+    float32, ``color`` (N, 3) float32 linear RGB, ``vector`` (N, 3) float64) and ``doc``."""
+
     name: str
     socket: str
     doc: str
 
     def describe(self) -> dict[str, Any]:
+        """The JSON form (``/api/nodes``): name, type (the socket), doc."""
         return {"name": self.name, "type": self.socket, "doc": self.doc}
 
 
@@ -161,12 +184,12 @@ class AnimatedBy:
 
     params: tuple[ParamSpec, ...]
 
-    def __call__(self, params: dict) -> bool:
+    def __call__(self, params: Params) -> bool:
         return any(p.animates and params[p.name] != 0
                    and not conditions.failing(p.active_if, params) for p in self.params)
 
 
-def _unit_cost(params: dict) -> float:
+def _unit_cost(params: Params) -> float:
     return 1.0
 
 
@@ -174,6 +197,10 @@ def _unit_cost(params: dict) -> float:
 class NodeSpec:
     """One node type. The first output is the default one (a link ``"id"`` means it).
 
+    ``type`` is the name graphs use, ``doc`` one line for users, ``category`` groups nodes
+    in listings. ``fn(ctx, inputs, params) -> {output name: array}`` is the kernel adapter
+    (module doc): each output an (N,) float32 array for ``float``, (N, 3) float32 linear RGB
+    for ``color``, (N, 3) float64 for ``vector``, N = ``ctx.n``.
     ``time_dependent(params) -> bool`` tells whether the result changes with context time
     for these params (time-independent nodes keep their cache across animation frames).
     Left None it is ``AnimatedBy(params)``, derived from the params declared ``animates``;
@@ -195,7 +222,6 @@ class NodeSpec:
     (``params.layers[0].mode``) and returns the params with the stacks normalised, and
     ``{name: (ref, socket)}``: extra inputs the adapter receives under those names,
     converted to those sockets (their errors name ``params.<name>``).
-    ``category`` groups nodes in listings.
     ``uses_uv``: whether the kernel reads the context's uv coordinates (not only its uv
     footprint): True always; an input name: while that input is unconnected (it replaces
     the context's uv). The renderer tells which nodes see projected uv on a mesh without
@@ -213,16 +239,16 @@ class NodeSpec:
     inputs: tuple[InputSpec, ...]
     outputs: tuple[OutputSpec, ...]
     params: tuple[ParamSpec, ...]
-    fn: Callable[..., dict] = field(repr=False, compare=False)
-    time_dependent: Callable[[dict], bool] | None = field(default=None, repr=False,
-                                                          compare=False)
+    fn: Adapter = field(repr=False, compare=False)
+    time_dependent: Callable[[Params], bool] | None = field(default=None, repr=False,
+                                                            compare=False)
     differential_inputs: tuple[str, ...] = ()
     differential_step: str = ""
-    cache_token: Callable[[dict], object] | None = field(default=None, repr=False,
-                                                         compare=False)
-    cost: Callable[[dict], float] = field(default=_unit_cost, repr=False, compare=False)
-    expand: Callable[..., tuple[dict, dict]] | None = field(default=None, repr=False,
-                                                            compare=False)
+    cache_token: Callable[[Params], object] | None = field(default=None, repr=False,
+                                                           compare=False)
+    cost: Callable[[Params], float] = field(default=_unit_cost, repr=False, compare=False)
+    expand: Callable[..., tuple[Params, dict[str, tuple[Any, str]]]] | None = field(
+        default=None, repr=False, compare=False)
     uses_uv: bool | str = False
     spatial: str = "point"
 
@@ -231,12 +257,15 @@ class NodeSpec:
             object.__setattr__(self, "time_dependent", AnimatedBy(self.params))
 
     def input(self, name: str) -> InputSpec | None:
+        """The declared input ``name`` (None: no such input)."""
         return next((i for i in self.inputs if i.name == name), None)
 
     def output(self, name: str) -> OutputSpec | None:
+        """The declared output ``name`` (None: no such output)."""
         return next((o for o in self.outputs if o.name == name), None)
 
     def param(self, name: str) -> ParamSpec | None:
+        """The declared param ``name`` (None: no such param)."""
         return next((p for p in self.params if p.name == name), None)
 
     def describe(self) -> dict[str, Any]:
@@ -244,7 +273,7 @@ class NodeSpec:
         depends on time (``"animates"``: through its params declared so, ``"custom"``: a
         rule of its own), its differential inputs and step param, and ``cost``: the work per
         sample at the default params."""
-        d = {"type": self.type, "doc": self.doc, "category": self.category,
+        d: dict[str, Any] = {"type": self.type, "doc": self.doc, "category": self.category,
              "inputs": [i.describe() for i in self.inputs],
              "outputs": [o.describe() for o in self.outputs],
              "params": [p.describe() for p in self.params],
@@ -261,7 +290,7 @@ class NodeSpec:
             d["spatial"] = self.spatial
         return d
 
-    def reads_uv(self, inputs: dict) -> bool:
+    def reads_uv(self, inputs: Mapping[str, object]) -> bool:
         """Whether a node of this type with these (connected or literal) ``inputs`` reads
         the context's uv (``uses_uv``)."""
         if isinstance(self.uses_uv, str):
@@ -269,8 +298,8 @@ class NodeSpec:
         return bool(self.uses_uv)
 
 
-def when(specs: tuple[ParamSpec, ...], *conds: tuple[str, str, Any], only=None, skip=()
-         ) -> tuple[ParamSpec, ...]:
+def when(specs: tuple[ParamSpec, ...], *conds: Condition, only: Collection[str] | None = None,
+         skip: Collection[str] = ()) -> tuple[ParamSpec, ...]:
     """``specs`` with ``conds`` added to the ``active_if`` of each param named in ``only``
     (all when None) and not in ``skip``: shared param declarations made conditional."""
     return tuple(replace(p, active_if=p.active_if + conds)

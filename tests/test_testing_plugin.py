@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -157,6 +158,25 @@ def test_validate_reports_each_invalid_file_with_node_and_param(pytester):
     missing = run(pytester, "--texgraph-validate", "nowhere")
     assert missing.ret == pytest.ExitCode.USAGE_ERROR
     assert "nowhere does not exist" in missing.stderr.str()
+
+
+def test_the_documented_user_test_file_runs_as_written(pytester):
+    """docs/testing.md's complete test file, copied from the page, on copies of two examples
+    laid out as the page says: it fails with no goldens, writes them, then passes."""
+    from texgraph.resources import data_dir
+
+    page = (Path(__file__).resolve().parent.parent / "docs" / "testing.md").read_text()
+    code = re.search(r"`tests/test_materials.py`:\n\n```python\n(.*?)```", page, re.S).group(1)
+    materials = pytester.mkdir("materials")
+    examples = data_dir("examples")
+    (materials / "marble.json").write_bytes((examples / "marble.json").read_bytes())
+    (materials / "oak.json").write_bytes((examples / "wood.json").read_bytes())
+    pytester.mkdir("tests")
+    (pytester.path / "tests" / "test_materials.py").write_text(code)
+    run(pytester, "tests").assert_outcomes(failed=4)
+    run(pytester, "tests", "--texgraph-update").assert_outcomes(passed=4)
+    assert (pytester.path / "tests" / "golden" / "marble_dark" / "diffuse.npy").is_file()
+    run(pytester, "tests").assert_outcomes(passed=4)
 
 
 def test_lab_matches_published_srgb_values():

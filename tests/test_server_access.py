@@ -222,3 +222,31 @@ def test_serve_no_auth_warns_and_loopback_checks_hosts():
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+def _operations(workspace) -> list[tuple[str, str]]:
+    """(method, path) of every operation the service publishes, path params filled in."""
+    app = create_app(Settings(warmup=False, workspace=workspace))
+    out = []
+    for path, item in app.openapi()["paths"].items():
+        filled = re.sub(r"\{[^}]*\}", "x.png" if "assets" in path else "x.json", path)
+        out += [(m.upper(), filled) for m in item if m in ("get", "post", "put", "patch",
+                                                            "delete")]
+    return out
+
+
+def test_every_operation_needs_the_token_and_a_good_origin(tmp_path):
+    ops = _operations(tmp_path)
+    paths = {p for _, p in ops}
+    assert {"/api/files/x.json", "/api/assets/x.png", "/api/thumbnails/x.json",
+            "/api/render", "/api/export", "/api/meshes"} <= paths  # the catalogue is complete
+    with client(token=TOKEN, workspace=tmp_path) as c:
+        for method, path in ops:
+            refused(c.request(method, path, content=b"{}"), 401, "token")
+    with client(workspace=tmp_path) as c:
+        for method, path in ops:
+            if method != "GET":  # state-changing: refused from a foreign page
+                r = c.request(method, path, content=b"{}",
+                              headers={"origin": "https://evil.example"})
+                refused(r, 403, "Origin")
+    assert list(tmp_path.iterdir()) == []  # nothing was written

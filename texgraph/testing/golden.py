@@ -62,10 +62,12 @@ class GoldenMismatch(AssertionError):
 def caller_folder() -> Path:
     """The folder of the first caller outside this package (the test file)."""
     here = Path(__file__).resolve().parent
-    for frame in inspect.stack()[1:]:
-        path = Path(frame.filename).resolve()
+    frame = inspect.currentframe()
+    while frame is not None:  # (inspect.stack() would read every frame's source lines)
+        path = Path(frame.f_code.co_filename).resolve()
         if path.parent != here:
             return path.parent
+        frame = frame.f_back
     return Path.cwd()
 
 

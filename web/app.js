@@ -10,7 +10,8 @@ import { wireExport } from "./exportmenu.js";
 import { Files } from "./files.js";
 import { OUTPUTS_ID, emptyGraph, formatJSON } from "./graphdoc.js";
 import {
-  PreviewPump, Pump, bakeNodeURL, channelFigures, engineText, problemsOf, statsHTML,
+  PreviewPump, Pump, bakeNodeURL, channelFigures, engineGraph, engineText, problemsOf,
+  statsHTML,
 } from "./preview.js";
 import { meshes } from "./meshes.js";
 import { postRender, sceneJSON, wireScene } from "./scene.js";
@@ -212,7 +213,7 @@ const scheduleChannels = debounce(() => channelPump.request(), 150);
 
 function previewRequest() {
   const size = parseInt($("#size").value, 10) || 384;
-  return { graph: state.graph, scene: sceneJSON(), width: size, height: size,
+  return { graph: engineGraph(state.graph), scene: sceneJSON(), width: size, height: size,
            time: state.time, format: "json" };
 }
 
@@ -237,7 +238,8 @@ async function bakeChannels() {
   const graph = state.graph;
   const outputs = graph && graph.outputs && typeof graph.outputs === "object" ? Object.keys(graph.outputs) : [];
   const channels = outputs.length ? outputs : ["diffuse"];
-  const body = { graph, width: THUMB, height: THUMB, time: state.time, channels, format: "json" };
+  const body = { graph: engineGraph(graph), width: THUMB, height: THUMB, time: state.time,
+                 channels, format: "json" };
   try {
     const value = await postJSON("/api/bake", body);
     state.problems.bake = [];

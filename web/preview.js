@@ -219,9 +219,17 @@ export function passLabel(st) {
 }
 
 /** The graph without editor-only data: what the engine sees (and what a preview is of). */
+/** The graph as the engine sees it: without the editor's layout (`ui`) and the graph's
+ * texts (`name`, `description`), none of which changes an image. What renders and bakes
+ * send, so editing a description (or moving a node) re-renders nothing and a long
+ * description is not sent with every preview. */
+export function engineGraph(graph) {
+  const { ui, name, description, ...rest } = graph || {};
+  return rest;
+}
+
 export function engineText(graph) {
-  const { ui, ...rest } = graph || {};
-  return JSON.stringify(rest);
+  return JSON.stringify(engineGraph(graph));
 }
 
 export function problemsOf(err) {
@@ -258,7 +266,8 @@ export function channelFigures(channels, size) {
 
 /** One node output baked at `size`² as a data: URL (POST /api/bake with "node"). */
 export async function bakeNodeURL(graph, nodeId, size, time, signal) {
-  const body = { graph, width: size, height: size, time, node: nodeId, format: "json" };
+  const body = { graph: engineGraph(graph), width: size, height: size, time, node: nodeId,
+                 format: "json" };
   const res = await postJSON("/api/bake", body, signal);
   const ch = Object.values(res.channels)[0];
   return `data:image/png;base64,${ch.png}`;

@@ -124,6 +124,22 @@ def test_missing_update_pass_then_a_deliberate_change_fails_with_pictures(user):
     assert float(m.group(1)) == pytest.approx(np.abs(actual - expected).max(), rel=1e-2)
 
 
+def test_a_channel_the_graph_no_longer_sets_fails_until_updated(user):
+    run(user, "--texgraph-update").assert_outcomes(passed=2)
+    fewer = dict(GRAPH, outputs={"diffuse": "ramp"})  # height dropped
+    (user.path / "tiles.json").write_text(json.dumps(fewer))
+    stale = run(user, "-k", "bake")
+    stale.assert_outcomes(failed=1, deselected=1)
+    assert "holds height, which the graph no longer sets" in stale.stdout.str()
+    run(user, "-k", "bake", "--texgraph-update").assert_outcomes(passed=1, deselected=1)
+    assert not (user.path / "golden" / "tiles" / "height.npy").exists()
+    assert (user.path / "golden" / "tiles" / "render.npy").exists()  # the render's is kept
+    run(user, "-k", "bake").assert_outcomes(passed=1, deselected=1)
+    render = run(user, "-k", "render")  # without the bump the preview differs: caught too
+    render.assert_outcomes(failed=1, deselected=1)
+    assert "render: max abs" in render.stdout.str()
+
+
 def test_update_under_xdist_is_reported_by_the_controller(user):
     result = run(user, "-n", "2", "--texgraph-update")
     result.assert_outcomes(passed=2)

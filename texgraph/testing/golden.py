@@ -118,15 +118,31 @@ def write_golden(folder: Path, images: Mapping[str, tuple[np.ndarray, str]]) -> 
     return out
 
 
+def _channel_files(folder: Path) -> set[str]:
+    """The bake channels a golden folder holds (``render`` is a render's)."""
+    return {p.stem for p in folder.glob("*.npy")} - {"render"} if folder.is_dir() else set()
+
+
 def check_images(folder: Path, images: Mapping[str, tuple[np.ndarray, str]],
                  tolerance: Tolerance | float | Mapping[str, float] | None, what: str,
-                 update: bool | None = None) -> list[Comparison]:
+                 update: bool | None = None, complete: bool = False) -> list[Comparison]:
     """Compare ``images`` ({name: (values, kind)}) with the golden ``folder`` (written from
     them first when updating); returns the comparisons, raises GoldenMismatch (an
-    AssertionError) when any fails or is missing."""
+    AssertionError) when any fails or is missing. ``complete``: the images are every
+    channel the golden should hold, so a channel file there that the result lacks (the
+    graph no longer sets it) fails too, and an update removes it."""
     tol = Tolerance.of(tolerance)
     if SETTINGS.update if update is None else update:
         write_golden(folder, images)  # then compared like any golden (and equal)
+        if complete:
+            for stale in _channel_files(folder) - set(images):
+                for suffix in (".npy", ".png"):
+                    (folder / f"{stale}{suffix}").unlink(missing_ok=True)
+    extra = sorted(_channel_files(folder) - set(images)) if complete else []
+    if extra:
+        raise GoldenMismatch(
+            f"{what}: the golden {folder} holds {', '.join(extra)}, which the graph no longer "
+            "sets. If that is intended, `pytest --texgraph-update` removes them.", [], None)
     missing = [n for n in images if not (folder / f"{n}.npy").is_file()]
     if missing:
         files = ", ".join(str(folder / f"{n}.npy") for n in missing)
@@ -181,7 +197,8 @@ def assert_bake_matches(graph: Any, golden: str | os.PathLike[str], *,
 
     ``tolerance``: a ``Tolerance``, a number (max abs only) or a mapping of max_abs / rmse /
     delta_e (default: max abs 2e-3 and RMSE 2e-4 in linear values; ΔE unchecked). Returns the
-    comparisons; raises GoldenMismatch (an AssertionError) when one fails."""
+    comparisons; raises GoldenMismatch (an AssertionError) when one fails. With
+    ``channels=None`` a channel the golden holds but the graph no longer sets fails too."""
     import texgraph
 
     g = _load_graph(graph)
@@ -189,7 +206,7 @@ def assert_bake_matches(graph: Any, golden: str | os.PathLike[str], *,
     maps = texgraph.bake(g, w, h, time, channels, supersample=supersample, engine=engine)
     images = {ch: (arr, _kind(ch)) for ch, arr in sorted(maps.items())}
     return check_images(golden_folder(golden), images, tolerance,
-                        f"bake of {_name(g)} ({w}x{h})", update)
+                        f"bake of {_name(g)} ({w}x{h})", update, complete=channels is None)
 
 
 def assert_render_matches(graph: Any, golden: str | os.PathLike[str], *, scene: Any = None,

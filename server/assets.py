@@ -29,6 +29,8 @@ SUFFIXES = TEXTURES + MESHES
 
 
 def assets_of(workspace: Workspace) -> Workspace:
+    """The assets folder of ``workspace``: made once per service (Service.assets), since a
+    Workspace's lock is what makes its check-then-write one step."""
     return Workspace(workspace.top, ASSETS, SUFFIXES)
 
 

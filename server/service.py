@@ -20,6 +20,7 @@ from texgraph.core.errors import GraphError, Problem
 from texgraph.core.graph import parse_json
 from texgraph.resources import example_graphs
 
+from .assets import assets_of
 from .errors import ApiError, field_path, pydantic_problems
 from .limits import check_declared_limits, check_raw_graph
 from .settings import Settings
@@ -38,6 +39,7 @@ class Service:
                              settings.max_per_client)
         self.warmup = Warmup()
         self.workspace = Workspace(settings.workspace) if settings.workspace else None
+        self.assets = assets_of(self.workspace) if self.workspace else None  # its assets/
         if self.workspace is not None:
             sweep(self.workspace.top)  # the temporary files of saves a crash cut short
 

@@ -185,3 +185,20 @@ def test_sweep_removes_only_dead_processes_temporary_files(tmp_path):
     deep.write_text("x")
     assert sorted(sweep(tmp_path)) == sorted([dead, deep])
     assert alive.exists() and other.exists()
+
+
+def test_concurrent_uploads_of_one_name_create_it_once(ws):
+    """Eight different files PUT at once as a new assets/race.png: one is created, the others
+    are refused with 409 (the check and the write are one step), and the file is the one
+    created."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    c, root = ws
+    files = [png(4, 4, (30 * i, 0, 0)) for i in range(8)]
+    with ThreadPoolExecutor(8) as pool:
+        answers = list(pool.map(lambda d: up(c, "race.png", d, **{"if-none-match": "*"}),
+                                files))
+    statuses = sorted(r.status_code for r in answers)
+    assert statuses == [201] + [409] * 7
+    (won,) = [d for d, r in zip(files, answers, strict=True) if r.status_code == 201]
+    assert (root / "assets" / "race.png").read_bytes() == won

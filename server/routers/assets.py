@@ -7,14 +7,20 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, Request, Response
 
-from ..assets import assets_of, check_texture, kind_of, limit_of, mesh_format, workspace_name
+from ..assets import SUFFIXES, check_texture, kind_of, limit_of, mesh_format, workspace_name
 from ..meshes import store_of
 from ..models import AssetList, AssetSaved
 from ..service import read_limited, service
-from ..workspace import check_name
+from ..workspace import Workspace, check_name
 from .files import ERRORS, IF_MATCH, IF_NONE_MATCH, workspace
 
 router = APIRouter(prefix="/api/assets", tags=["files"])
+
+
+def assets(request: Request) -> Workspace:
+    """The service's assets folder (404 without a workspace)."""
+    workspace(request)
+    return service(request).assets
 
 _BINARY = {"schema": {"type": "string", "format": "binary"}}
 _UPLOAD_ERRORS = {**{k: ERRORS[k] for k in (404, 409, 428)},
@@ -28,23 +34,22 @@ _UPLOAD_ERRORS = {**{k: ERRORS[k] for k in (404, 409, 428)},
 
 async def read_asset_body(request: Request, path: str) -> bytes:
     """The body, refused with 413 as soon as it exceeds the limit of the name's kind."""
-    check_name(path, assets_of(workspace(request)).suffixes)
+    check_name(path, SUFFIXES)
     return await read_limited(request, limit_of(path), f"{kind_of(path)} too large")
 
 
 @router.get("", response_model=AssetList, summary="List the uploaded textures and meshes",
             responses={404: ERRORS[404]})
 def list_assets(request: Request) -> dict:
-    assets = assets_of(workspace(request))
     return {"files": [{**f, "name": workspace_name(f["path"]), "kind": kind_of(f["path"])}
-                      for f in assets.list()]}
+                      for f in assets(request).list()]}
 
 
 @router.get("/{path:path}", summary="Read an uploaded texture or mesh",
             responses={200: {"content": {"application/octet-stream": _BINARY}},
                        404: ERRORS[404], 422: ERRORS[422]})
 def read_asset(request: Request, path: str) -> Response:
-    data, etag = assets_of(workspace(request)).read(path)
+    data, etag = assets(request).read(path)
     return Response(data, media_type="application/octet-stream", headers={"ETag": etag})
 
 
@@ -60,14 +65,14 @@ def upload_asset(request: Request, path: str, response: Response,
     parses) before anything is written; then saved atomically. A mesh is also put in the
     mesh store: ``mesh.id`` is a scene source as ``name`` is."""
     svc = service(request)
-    assets = assets_of(svc.workspace)
+    folder = assets(request)
     mesh = None
     if kind_of(path) == "texture":
         check_texture(body, svc.settings)
     else:
         mesh = store_of(request).upload(body, mesh_format(path), path.rsplit("/", 1)[-1],
                                         run=lambda job: svc.pool.run(job)[0])
-    etag, created = assets.write(path, body, if_match, if_none_match, same_ok=True)
+    etag, created = folder.write(path, body, if_match, if_none_match, same_ok=True)
     response.headers["ETag"] = etag
     response.status_code = 201 if created else 200
     return {"path": path, "name": workspace_name(path), "kind": kind_of(path), "etag": etag,
@@ -77,5 +82,5 @@ def upload_asset(request: Request, path: str, response: Response,
 @router.delete("/{path:path}", status_code=204, summary="Delete an uploaded texture or mesh",
                responses={k: ERRORS[k] for k in (404, 409, 422, 428)})
 def delete_asset(request: Request, path: str, if_match: str | None = IF_MATCH) -> Response:
-    assets_of(workspace(request)).delete(path, if_match)
+    assets(request).delete(path, if_match)
     return Response(status_code=204)

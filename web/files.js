@@ -10,11 +10,10 @@
 import { el } from "./dom.js";
 import { messageOf } from "./meshes.js";
 import { dropDraft, keepDraft, readDrafts, writeDraft } from "./drafts.js";
-import { Conflict, Workspace, graphFileName } from "./workspace.js";
+import { Conflict, Workspace, enc, graphFileName } from "./workspace.js";
 
 const $ = (sel) => document.querySelector(sel);
 const THUMB = 64;
-const enc = (path) => path.split("/").map(encodeURIComponent).join("/");
 
 /** The #ask dialog: `text`, and a name field holding the initial name when one is given
  * (a string); resolves to the name (or true) on ok, null on cancel. */

@@ -17,7 +17,8 @@ export class Conflict extends ApiError {
   }
 }
 
-const enc = (path) => path.split("/").map(encodeURIComponent).join("/");
+/** A workspace path as a URL path: each component encoded, the slashes kept. */
+export const enc = (path) => path.split("/").map(encodeURIComponent).join("/");
 
 /** "stone.png", 2 -> "stone-2.png"; "a/b.obj", 3 -> "a/b-3.obj". */
 export function numbered(name, n) {

@@ -22,6 +22,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from texgraph.images.imagecodec import linear_to_srgb8
+
 # linear sRGB -> CIE XYZ (D65), IEC 61966-2-1
 _RGB_TO_XYZ = np.array([[0.4124564, 0.3575761, 0.1804375],
                         [0.2126729, 0.7151522, 0.0721750],
@@ -141,11 +143,8 @@ def display(image: np.ndarray, kind: str) -> np.ndarray:
     if kind == "vector":
         v = 0.5 + 0.5 * v
     v = np.clip(v, 0.0, 1.0)
-    if kind == "colour":
-        v = np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.power(v, 1 / 2.4) - 0.055)
-    if v.ndim == 2:
-        v = np.repeat(v[..., None], 3, axis=-1)
-    return np.round(v * 255).astype(np.uint8)
+    codes = linear_to_srgb8(v) if kind == "colour" else np.round(v * 255).astype(np.uint8)
+    return np.repeat(codes[..., None], 3, axis=-1) if codes.ndim == 2 else codes
 
 
 def diff_picture(expected: np.ndarray, actual: np.ndarray) -> np.ndarray:

@@ -167,6 +167,10 @@ def test_unsaved_edits_of_a_file_restore_onto_its_version(url):
         saved(tab)
         assert on_disk(url, "draft.json") == edited
         assert tab.evaluate("Object.keys(localStorage)") == []  # saved: no draft left
+        assert tab.input_value("#example") == ""  # no example is open
+        tab.reload()  # the address names the file: a reload reopens it
+        tab.wait_for_function(f"{ED} && {ED}.file()?.path === 'draft.json'", timeout=60_000)
+        assert tab.evaluate(f"{ED}.graph()") == edited and "#file=draft.json" in tab.url
 
 
 def test_two_tabs_on_two_files_keep_both_drafts(url):

@@ -100,6 +100,7 @@ async function init() {
   wireControls();
   files.offerDrafts((graph, name) => setGraph(graph, name));
   const hash = new URLSearchParams(location.hash.slice(1));
+  if (hash.has("file") && files.enabled && await files.open(hash.get("file"))) return;
   if (hash.has("empty")) {
     setGraph(emptyGraph(), "untitled");
     return;

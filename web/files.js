@@ -97,6 +97,8 @@ export class Files {
     this.file = { path, etag: got.etag };
     this.dirty = false;
     this.doc.open(got.text, path.replace(/\.json$/, "").split("/").pop());
+    $("#example").value = ""; // no example is open now
+    history.replaceState(null, "", `#file=${encodeURIComponent(path)}`); // a reload reopens it
     this.show();
     return true;
   }
@@ -127,6 +129,8 @@ export class Files {
       const tag = await this.ws.save(path, text, etag);
       const before = this.file;
       this.file = { path, etag: tag };
+      $("#example").value = "";
+      history.replaceState(null, "", `#file=${encodeURIComponent(path)}`);
       if (this.edits === edits) {
         this.dirty = false;
         dropDraft(before); // saved: nothing unsaved is left (under the old name either)

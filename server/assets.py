@@ -17,10 +17,6 @@ is written): a page that uploads the same file twice does not need to know it ha
 
 from __future__ import annotations
 
-from pathlib import PurePosixPath
-
-from .images import check_image_bytes
-from .settings import Settings
 from .workspace import ASSETS, Workspace
 
 TEXTURES = (".png", ".jpg", ".jpeg")
@@ -42,14 +38,6 @@ def kind_of(name: str) -> str:
 def limit_of(name: str) -> str:
     """The setting that limits an upload of ``name``'s kind."""
     return "max_image_bytes" if kind_of(name) == "texture" else "max_mesh_bytes"
-
-
-def mesh_format(name: str) -> str:
-    return PurePosixPath(name).suffix.lower().lstrip(".")
-
-
-def check_texture(data: bytes, s: Settings) -> None:
-    check_image_bytes(data, None, "body", s)
 
 
 def workspace_name(name: str) -> str:

@@ -99,6 +99,8 @@ class Workspace:
         self.root = self.top / sub if sub else self.top
         self.suffixes = suffixes
         self._lock = threading.Lock()  # check-then-write is one step
+        # path -> (stat key, ETag): a listing hashes only the files that changed since
+        self._versions: dict[Path, tuple[tuple[int, int, int], str]] = {}
 
     def path(self, name: str) -> Path:
         rel = check_name(name, self.suffixes)
@@ -125,17 +127,37 @@ class Workspace:
                     continue
                 st = p.stat()
                 out.append({"path": p.relative_to(self.root).as_posix(), "size": st.st_size,
-                            "modified": st.st_mtime, "etag": etag_of(p.read_bytes())})
+                            "modified": st.st_mtime, "etag": self._version(p, st)})
                 if len(out) >= MAX_FILES:
                     return out
         return out
 
-    def read(self, name: str) -> tuple[bytes, str]:
+    def _version(self, path: Path, st: os.stat_result) -> str:
+        """The file's ETag, hashed again only when its inode, size or mtime changed (a
+        listing and a thumbnail then read nothing). Only what is shown uses it: saves,
+        renames and deletes check the version against the bytes themselves."""
+        key = (st.st_ino, st.st_size, st.st_mtime_ns)
+        hit = self._versions.get(path)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        tag = etag_of(path.read_bytes())
+        self._versions[path] = (key, tag)
+        return tag
+
+    def _existing(self, name: str) -> Path:
         path = self.path(name)
         if not path.is_file():
             raise ApiError(404, "no such file", Problem(None, "path", f"no file {name!r} in "
                                                                       "the workspace"))
-        data = path.read_bytes()
+        return path
+
+    def etag(self, name: str) -> str:
+        """The version of file ``name`` (404 if there is none)."""
+        path = self._existing(name)
+        return self._version(path, path.stat())
+
+    def read(self, name: str) -> tuple[bytes, str]:
+        data = self._existing(name).read_bytes()
         return data, etag_of(data)
 
     def _current(self, path: Path) -> str | None:

@@ -54,11 +54,6 @@ export function readDrafts() {
   return keys.map(parse).filter(Boolean).sort((a, b) => (b.at || 0) - (a.at || 0));
 }
 
-/** The newest draft, or null. */
-export function readDraft() {
-  return readDrafts()[0] || null;
-}
-
 /** Drop the draft of the document edited from `file` (null: the one that is no file); a
  * pending keepDraft is cancelled. */
 export function dropDraft(file = null) {

@@ -256,8 +256,7 @@ export class Files {
       el("button", { type: "button", class: "small", text: "delete", onclick: async () => {
         if (!(await ask(`Delete ${a.name}? Graphs that name it will not find it.`, null, "delete"))) return;
         try {
-          await this.ws.request(`/api/assets/${enc(a.path)}`, { method: "DELETE",
-                                                                 headers: { "if-match": a.etag } });
+          await this.ws.removeAsset(a.path, a.etag);
         } catch (err) {
           this.notify(`${a.name} not deleted: ${messageOf(err)}`, "refused");
         }

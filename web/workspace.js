@@ -94,6 +94,10 @@ export class Workspace {
     return this.json("/api/assets");
   }
 
+  async removeAsset(path, etag) {
+    await this.request(`/api/assets/${enc(path)}`, { method: "DELETE", headers: { "if-match": etag } });
+  }
+
   /** Upload `blob` as assets/`name`; a different file of that name already there keeps its
    * name and this one is numbered (name-2, name-3...). The service's AssetSaved answer. */
   async uploadAsset(blob, name, tries = 50) {

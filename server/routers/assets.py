@@ -7,12 +7,14 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, Request, Response
 
-from ..assets import SUFFIXES, check_texture, kind_of, limit_of, mesh_format, workspace_name
+from ..assets import SUFFIXES, kind_of, limit_of, workspace_name
+from ..images import check_image_bytes
 from ..meshes import store_of
 from ..models import AssetList, AssetSaved
 from ..service import read_limited, service
 from ..workspace import Workspace, check_name
 from .files import ERRORS, IF_MATCH, IF_NONE_MATCH, workspace
+from .meshes import mesh_format
 
 router = APIRouter(prefix="/api/assets", tags=["files"])
 
@@ -68,9 +70,10 @@ def upload_asset(request: Request, path: str, response: Response,
     folder = assets(request)
     mesh = None
     if kind_of(path) == "texture":
-        check_texture(body, svc.settings)
+        check_image_bytes(body, None, "body", svc.settings)
     else:
-        mesh = store_of(request).upload(body, mesh_format(path), path.rsplit("/", 1)[-1],
+        mesh = store_of(request).upload(body, mesh_format(None, path, None),
+                                        path.rsplit("/", 1)[-1],
                                         run=lambda job: svc.pool.run(job)[0])
     etag, created = folder.write(path, body, if_match, if_none_match, same_ok=True)
     response.headers["ETag"] = etag

@@ -28,6 +28,11 @@ router = APIRouter(prefix="/api/thumbnails", tags=["files"])
 FOLDER, KEEP = ".thumbs", 512  # thumbnails kept (the oldest go first)
 
 
+def _version(etag: str, size: int) -> str:
+    """A thumbnail's name and ETag: the file's version and the size."""
+    return f"{etag.strip(chr(34))}-{size}"
+
+
 def _prune(folder) -> None:
     entries = sorted(folder.glob("*.png"), key=lambda p: p.stat().st_mtime)
     for p in entries[:max(0, len(entries) - KEEP)]:
@@ -45,16 +50,19 @@ def thumbnail(request: Request, path: str,
               ) -> Response:
     svc = service(request)
     ws = workspace(request)
-    data, etag = ws.read(path)
-    tag = f'"{etag.strip(chr(34))}-{size}"'
+    version = _version(ws.etag(path), size)
+    tag = f'"{version}"'
     if request.headers.get("if-none-match") == tag:
         return Response(status_code=304, headers={"ETag": tag})
     headers = {"ETag": tag, "Cache-Control": "no-cache"}
     folder = ws.top / FOLDER
-    kept = folder / f"{etag.strip(chr(34))}-{size}.png"
+    kept = folder / f"{version}.png"
     if kept.is_file():
         headers["X-Texgraph-Thumbnail"] = "cached"
         return Response(kept.read_bytes(), media_type="image/png", headers=headers)
+    data, etag = ws.read(path)
+    version = _version(etag, size)  # the bytes read name it (the file may have just changed)
+    headers["ETag"], kept = f'"{version}"', folder / f"{version}.png"
     try:
         doc = json.loads(data)
     except (ValueError, UnicodeDecodeError) as e:

@@ -31,6 +31,9 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+import texgraph
+from texgraph.core.channels import CHANNELS
+
 from .compare import Comparison, Tolerance, compare, diff_picture, display
 
 MARKER = ".texgraph-failure"  # in every artifacts folder this module writes
@@ -77,8 +80,6 @@ def golden_folder(golden: str | os.PathLike[str]) -> Path:
 
 
 def _load_graph(graph: Any) -> Any:
-    import texgraph
-
     if isinstance(graph, (str, os.PathLike)) and not str(graph).lstrip().startswith("{"):
         near = caller_folder() / graph
         if not Path(graph).is_absolute() and near.is_file():
@@ -150,10 +151,9 @@ def check_images(folder: Path, images: Mapping[str, tuple[np.ndarray, str]],
             f"{what}: no golden for {', '.join(missing)} ({files}). Run `pytest "
             "--texgraph-update` to write it from this result, look at the PNG beside it, "
             "and commit both.", [], None)
-    comparisons = []
-    for name, (values, kind) in images.items():
-        expected = np.load(folder / f"{name}.npy", allow_pickle=False)
-        comparisons.append(compare(name, expected, values, tol, colour=kind == "colour"))
+    goldens = {n: np.load(folder / f"{n}.npy", allow_pickle=False) for n in images}
+    comparisons = [compare(name, goldens[name], values, tol, colour=kind == "colour")
+                   for name, (values, kind) in images.items()]
     failed = [c for c in comparisons if not c.ok]
     if not failed:
         return comparisons
@@ -162,7 +162,7 @@ def check_images(folder: Path, images: Mapping[str, tuple[np.ndarray, str]],
     (where / MARKER).write_text(what + "\n")
     for c in failed:
         values, kind = images[c.name]
-        expected = np.load(folder / f"{c.name}.npy", allow_pickle=False)
+        expected = goldens[c.name]
         sub = where / c.name
         sub.mkdir(exist_ok=True)
         _save_npy(sub / "actual.npy", values)
@@ -179,8 +179,6 @@ def check_images(folder: Path, images: Mapping[str, tuple[np.ndarray, str]],
 
 
 def _kind(channel: str) -> str:
-    from texgraph.core.channels import CHANNELS
-
     socket = CHANNELS[channel].socket if channel in CHANNELS else "float"
     return {"color": "colour", "vector": "vector"}.get(socket, "float")
 
@@ -199,8 +197,6 @@ def assert_bake_matches(graph: Any, golden: str | os.PathLike[str], *,
     delta_e (default: max abs 2e-3 and RMSE 2e-4 in linear values; ΔE unchecked). Returns the
     comparisons; raises GoldenMismatch (an AssertionError) when one fails. With
     ``channels=None`` a channel the golden holds but the graph no longer sets fails too."""
-    import texgraph
-
     g = _load_graph(graph)
     w, h = size
     maps = texgraph.bake(g, w, h, time, channels, supersample=supersample, engine=engine)
@@ -217,8 +213,6 @@ def assert_render_matches(graph: Any, golden: str | os.PathLike[str], *, scene: 
     """Render ``graph`` on ``scene`` (default: the lit sphere; a Scene, dict or path) at
     ``size`` and compare the linear RGB + alpha image with ``golden``'s ``render.npy``.
     ΔE*ab is computed on the RGB; ``tolerance`` as for assert_bake_matches."""
-    import texgraph
-
     g = _load_graph(graph)
     w, h = size
     image = texgraph.render(g, scene, w, h, time, output="linear", supersample=supersample,

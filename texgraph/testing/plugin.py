@@ -22,7 +22,14 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
+
+import texgraph
+from texgraph.core.context import EvalContext
+from texgraph.core.engine import Engine
+from texgraph.core.graph import Graph
+from texgraph.core.stats import Stats
 
 from .golden import MARKER, SETTINGS
 
@@ -86,8 +93,6 @@ class GraphItem(pytest.Item):
     each naming its node and field."""
 
     def runtest(self) -> None:
-        import texgraph
-
         try:
             texgraph.load(self.path)
         except texgraph.GraphError as e:
@@ -105,31 +110,23 @@ class GraphItem(pytest.Item):
         return self.path, 0, f"texgraph graph {self.path.name}"
 
 
-class RecordingEngine:
-    """A texgraph Engine of its own (``.engine``'s methods are its), recording the Stats of
-    every evaluation: ``.stats`` (oldest first) and ``.last``."""
+class RecordingEngine(Engine):
+    """A texgraph Engine (its own cache) that records the Stats of every evaluation:
+    ``.stats`` (oldest first) and ``.last``."""
 
     def __init__(self, cache_bytes: int = 256 << 20):
-        from texgraph.core.engine import Engine
+        super().__init__(cache_bytes=cache_bytes)
+        self.stats: list[Stats] = []
 
-        outer = self
-        self.stats: list[Any] = []
-
-        class _Engine(Engine):
-            def evaluate(self, graph: Any, ctx: Any, channels: Iterable[str] | None = None
-                         ) -> Any:
-                out, stats = super().evaluate(graph, ctx, channels)
-                outer.stats.append(stats)
-                return out, stats
-
-        self.engine = _Engine(cache_bytes=cache_bytes)
+    def evaluate(self, graph: Graph, ctx: EvalContext, channels: Iterable[str] | None = None
+                 ) -> tuple[dict[str, np.ndarray], Stats]:
+        out, stats = super().evaluate(graph, ctx, channels)
+        self.stats.append(stats)
+        return out, stats
 
     @property
-    def last(self) -> Any:
+    def last(self) -> Stats | None:
         return self.stats[-1] if self.stats else None
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.engine, name)
 
 
 @pytest.fixture

@@ -47,7 +47,7 @@ def test_lazy_declaration_names_real_kernels_and_only_mesh_jobs_are_left_out():
     for module in warmup.LAZY_MODULES:  # a stale entry (module renamed, kernels moved) fails
         assert any(n.startswith(module + ".") for n in lazy), module
     assert lazy < set(warmup.cached_kernels())
-    assert "kernels.gradient_noise.fractal3" not in lazy
+    assert "kernels.gradient_noise.fractal" not in lazy
     everything, default = warmup.all_jobs(True), warmup.all_jobs()
     left_out = [j.label for j in everything if j not in default]
     assert left_out and all(lab.startswith("render mesh") for lab in left_out), left_out

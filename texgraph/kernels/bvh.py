@@ -36,6 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
+from texgraph.kernels.lowlevel import INLINE
 from texgraph.kernels.parallel import run, threads
 
 BINS = 8
@@ -71,7 +72,7 @@ def _area(box):
     return dx * dy + dy * dz + dz * dx
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _union(a, i, b, j, out, m):
     """out[m] = a[i] grown by b[j]: rows of two (min xyz, max xyz) boxes (12 values)."""
     for g in (0, 6):
@@ -297,7 +298,7 @@ def _each(fn, items) -> None:
         f.result()
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _slab(bounds, m, ox, oy, oz, ix, iy, iz, t_max):
     """Entry distance of the ray into box m, or inf when it misses or enters beyond t_max."""
     t0x = (bounds[m, 0] - ox) * ix
@@ -311,7 +312,7 @@ def _slab(bounds, m, ox, oy, oz, ix, iy, iz, t_max):
     return tn if tn <= tf else math.inf
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _inv(d):
     if d == 0.0:
         return 1e300

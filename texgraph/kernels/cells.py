@@ -20,12 +20,12 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels.gradient_noise import _FM, _ILIM, BLOCK, load_block
-from texgraph.kernels.lowlevel import cell_hash32, mix32_32, stack_array
+from texgraph.kernels.lowlevel import INLINE, cell_hash32, mix32_32, stack_array
 
 M32 = 0xFFFFFFFF
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def mix32(h):
     """Chris Wellons' lowbias32 finaliser on the low 32 bits of an int64."""
     h ^= h >> 16
@@ -36,13 +36,13 @@ def mix32(h):
     return h
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def cell_hash(x, y, z, key):
     return mix32(((x & M32) * 0x8DA6B343 + (y & M32) * 0xD8163841 + (z & M32) * 0xCB1AB31F
                   + key) & M32)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def _axis(v, m, per, ci, fr, F):
     if per <= 0:
         for j in range(m):
@@ -58,7 +58,7 @@ def _axis(v, m, per, ci, fr, F):
             ci[j] = np.int64(min(max(c - pf * np.floor(c * ip), 0.0), pf - 1.0))
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def _wrap(c, per):
     if per <= 0:
         return c & M32

@@ -25,6 +25,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from texgraph.kernels.lowlevel import INLINE
+
 SIN_LIMIT = 2.0**28  # |x| up to which ``sin`` reduces exactly
 _C1 = 3.1415927410125732  # pi = _C1 + _C2 + _C3, _C1 and _C2 24-bit (float32) parts
 _C2 = -8.742277657347586e-08
@@ -70,7 +72,7 @@ def _lshr52(typingctx, b):
     return types.int64(b), codegen
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _reduce(x):
     """(r, sign): x = k pi + r with |r| <= pi / 2 and sign = (-1)**k, so
     sin(x) = sign sin(r)."""
@@ -80,7 +82,7 @@ def _reduce(x):
     return r, (-1.0 if odd else 1.0)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def sin(x):
     """sin(x) for |x| <= SIN_LIMIT (larger |x|: finite but inaccurate). Taylor to r**19 on
     |r| <= pi / 2 (truncation 2.6e-16)."""
@@ -92,7 +94,7 @@ def sin(x):
     return sign * (r + r * r2 * p)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def sin_coarse(x):
     """sin(x) within 4e-6 for |x| <= SIN_LIMIT: Taylor to r**11, for filter weights."""
     r, sign = _reduce(x)
@@ -102,7 +104,7 @@ def sin_coarse(x):
     return sign * (r + r * r2 * (-1.0 / 6.0 + p))
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _log2_split(x):
     """(e, t): x = 2**e m with m in [0.707, 1.414) and t = (m - 1) / (m + 1), |t| <= 0.1716,
     so log2(x) = e + 2 atanh(t) / ln 2. x finite > 0 (subnormals read as 2**-1022)."""
@@ -116,7 +118,7 @@ def _log2_split(x):
     return (e + 1.0 if big else e), (m - 1.0) / (m + 1.0)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def log2(x):
     """log2(x) for finite x > 0, atanh series to t**13."""
     e, t = _log2_split(x)
@@ -126,7 +128,7 @@ def log2(x):
     return e + s * (1.0 / _LN2)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _exp2_split(x):
     """(k, f, 2**k): x = k + f / ln 2 with k an integer and |f| <= ln(2) / 2; x clamped to
     [-1000, 1000] (NaN reads as -1000) so 2**k stays a normal number."""
@@ -137,7 +139,7 @@ def _exp2_split(x):
     return (x - k) * _LN2, scale
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def exp2_coarse(x):
     """2**x within 2e-7 relative (Taylor to f**6), for filter weights."""
     f, scale = _exp2_split(x)
@@ -145,7 +147,7 @@ def exp2_coarse(x):
         1.0 / 120.0 + f * (1.0 / 720.0)))))))
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _sinc_parts(x):
     """(numerator, denominator) of sin(x) / x for x >= 0: (1 - x^2 / 6, 1) near 0,
     (0, 1) beyond SIN_LIMIT or for NaN."""
@@ -156,7 +158,7 @@ def _sinc_parts(x):
     return num, (1.0 if small else xs)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def sinc2(a, b):
     """sin(a) / a * sin(b) / b for a, b >= 0 with one division (divisions dominate a
     vectorised loop); each factor is 1 near 0 and 0 beyond SIN_LIMIT or for NaN, so

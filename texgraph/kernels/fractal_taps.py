@@ -1,6 +1,6 @@
 """Band-limited fractal sums by footprint taps: the nodes' ``antialias: auto``.
 
-``fractal3t`` / ``fractal4t`` are ``gradient_noise.fractal3`` / ``fractal4`` (same octaves,
+``fractal_taps`` (``fractal3t`` / ``fractal4t``) is ``gradient_noise.fractal`` (same octaves,
 shifts, amplitudes, period and modes) with the footprint given as the pixel's two screen-axis
 steps instead of one isotropic width, and octave_fade's tap rule (its section Taps): per block
 of ``BLOCK`` samples, the octaves some sample keeps are computed, each at the 1, 2 or 4 taps
@@ -36,7 +36,7 @@ from texgraph.kernels.gradient_noise import (
     load_points,
     octave_noise,
 )
-from texgraph.kernels.lowlevel import stack_array
+from texgraph.kernels.lowlevel import INLINE, stack_array
 from texgraph.kernels.octave_fade import _FM, FBM, RIDGED, TURBULENCE
 
 RESERVE = 1  # evaluations per sample a block keeps back for the taps' own work (see above)
@@ -45,7 +45,7 @@ _GAINS = 2 * MAX_OCTAVES
 _VEC = 64  # samples: a multiple of every vector loop's width (LLVM's, times its unroll)
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _f32_of_bits(b):
     """The float32 (>= 0, finite or +inf) whose bits are b, as a float64."""
     e, mant = b >> 23, b & 0x7FFFFF
@@ -114,7 +114,7 @@ def _axes(b0, m, uniform, mx, geo, ax, F):
             ax[k][j] = F(r[k])
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def _signal(mode, m, off, n):
     """What the mode sums of a noise value, in place: n, |n| or (offset - |n|)**2."""
     if mode == TURBULENCE:
@@ -125,7 +125,7 @@ def _signal(mode, m, off, n):
             n[j] = (off - abs(n[j])) * (off - abs(n[j]))
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def _add(acc, prev, x, wt, m, kind, mean, amp, fed, fb, ridged, F):
     """acc += amp g for one chain, g = x weighted by wt towards mean (kind 0: x, 1: by wt,
     2: mean); ridged: g times the feedback clamp(prev fb, 0, 1) when ``fed``, and prev = g.
@@ -186,7 +186,7 @@ def _tap_octave(bx, by, bz, bw, ax, m, f, o, per, tab, pat, mode, off, ns, n, gs
             n[j] = tsum[j] * inv
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _widen(a4, p4, acc, prev, m, ns, new, ridged, F):
     """From ns to new chains (1 -> 2 or 4, 2 -> 4): new chain c continues old chain
     c ns // new; a first split starts from the single chain (ridged) or from 0 (turbulence
@@ -202,10 +202,20 @@ def _widen(a4, p4, acc, prev, m, ns, new, ridged, F):
                 p4[c * BLOCK + j] = p4[src * BLOCK + j]
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
-def _fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
-                  feedback, mode, period, F, out, slots, spread, codes, four):
-    """The body of fractal3t / fractal4t (``four`` literal: see gradient_noise._fractal)."""
+@njit(cache=True, nogil=True, fastmath=_FM)
+def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
+                 feedback, mode, period, F, out, slots, spread, codes, four):
+    """``gradient_noise.fractal`` band-limited by footprint taps, 3-D or (``four``) 4-D (w as
+    in ``gradient_noise.fractal4``; taps move in xyz only); ``fractal3t`` / ``fractal4t``
+    call it.
+
+    geo = (fw, duv_dx, duv_dy, dpdu, dpdv): flattened float32 (N,), (N * 2,), (N * 2,),
+    (N * 3,), (N * 3,) context fields, or one sample's (``uniform``: a bake); mx (9,)
+    float32, row-major 3 x 3, maps an object-space step into noise space; fw (noise units)
+    stands in where the tangents are 0 (``octave_fade.footprint_axes``). slots (N * 4,) F,
+    spread (N,) F and codes (N,) uint8 (else all three (0,)): turbulence per slot, its
+    sum_o amplitude_o**2 (1 - weight_o**2) and the block's finest tap pattern.
+    """
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
     bw = stack_array(BLOCK, np.float64)
@@ -318,25 +328,15 @@ def _fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, o
                 codes[b0 + j] = pattern
 
 
-@njit(cache=True, nogil=True, fastmath=_FM)
 def fractal3t(lo, hi, p, xf, geo, uniform, mx, tab, octaves, lac, gain, offset, feedback,
               mode, period, F, out, slots, spread, codes):
-    """``gradient_noise.fractal3`` band-limited by footprint taps.
-
-    geo = (fw, duv_dx, duv_dy, dpdu, dpdv): flattened float32 (N,), (N * 2,), (N * 2,),
-    (N * 3,), (N * 3,) context fields, or one sample's (``uniform``: a bake); mx (9,)
-    float32, row-major 3 x 3, maps an object-space step into noise space; fw (noise units)
-    stands in where the tangents are 0 (``octave_fade.footprint_axes``). slots (N * 4,) F,
-    spread (N,) F and codes (N,) uint8 (else all three (0,)): turbulence per slot, its
-    sum_o amplitude_o**2 (1 - weight_o**2) and the block's finest tap pattern.
-    """
-    _fractal_taps(lo, hi, p, xf[0], xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
-                  feedback, mode, period, F, out, slots, spread, codes, False)
+    """``fractal_taps`` in 3-D (a kernel for ``parallel.run``)."""
+    fractal_taps(lo, hi, p, xf[0], xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
+                 feedback, mode, period, F, out, slots, spread, codes, False)
 
 
-@njit(cache=True, nogil=True, fastmath=_FM)
 def fractal4t(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, offset, feedback,
               mode, period, F, out, slots, spread, codes):
-    """``fractal3t`` in 4-D (w as in ``gradient_noise.fractal4``; taps move in xyz only)."""
-    _fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
-                  feedback, mode, period, F, out, slots, spread, codes, True)
+    """``fractal_taps`` in 4-D."""
+    fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, offset,
+                 feedback, mode, period, F, out, slots, spread, codes, True)

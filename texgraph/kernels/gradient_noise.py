@@ -40,8 +40,14 @@ and F fractions), then every hash lookup of the block as byte-table passes (``ha
 VBMI), then the gradients, fades and lerps as one loop LLVM vectorises over the block. Why
 bytes: every value the hash handles is a byte, and a byte permute does 64 lookups in a few
 instructions where a dword gather does 16 one by one (the gathers were 2/3 of the kernel's
-time). Helpers are ``forceinline`` (LLVM-level inlining: cheap to compile); the intrinsics
-live in ``lowlevel``.
+time). Helpers are LLVM-inlined (``lowlevel.INLINE``); the intrinsics live in ``lowlevel``.
+``octave_noise``, the one large body each fractal kernel calls, is inlined at numba's level
+instead (``inline="always"``): an LLVM-inlined helper is also optimised and compiled to
+machine code on its own, once per signature. Small helpers stay LLVM-inlined: inlined at
+numba's level, each of their call sites is typed again, and converting all of them made the
+cold compilation twice as slow. One kernel serves 3-D and 4-D (``fractal``, and
+``fractal_taps.fractal_taps``), with ``four`` a run-time flag. Together, cold compilation
+of every kernel went 59 -> 42 s -> 34 s (bench/compile.py), at the same speed and bits.
 """
 
 from __future__ import annotations
@@ -52,7 +58,7 @@ import math
 import numpy as np
 from numba import njit
 
-from texgraph.kernels.lowlevel import LANES, blut, gfield8, stack_array
+from texgraph.kernels.lowlevel import INLINE, LANES, blut, gfield8, stack_array
 from texgraph.kernels.octave_fade import (  # noqa: F401  (the modes: kn.FBM ...)
     _FM,
     FBM,
@@ -140,14 +146,14 @@ def tables(seed: int) -> np.ndarray:
     return _tables(seed)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def clean(v):
     """Finite coordinate: NaN -> 0, clamped to +-_VLIM."""
     v = v if v == v else 0.0
     return min(max(v, -_VLIM), _VLIM)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def load_block(p, xf, b0, m, bx, by, bz):
     """Rows [b0, b0 + m) of p through the affine ``xf`` (3, 4) into bx, by, bz; cleaned before
     (so a NaN coordinate reads as 0 without spreading to the others) and after."""
@@ -159,7 +165,7 @@ def load_block(p, xf, b0, m, bx, by, bz):
 
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four):
     """``load_block``, and (``four``) w[(b0 + j) * ws] cleaned into bw[j]."""
     load_block(p, xf, b0, m, bx, by, bz)
@@ -167,7 +173,7 @@ def load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four):
         for j in range(m):
             bw[j] = clean(w[(b0 + j) * ws])
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def split(v, m, f, o, per, i0, i1, fr, F):
     """Lattice split of v * f + o: cell index (wrapped to 0..255, or mod ``per`` when per > 0)
     into i0, the next cell into i1, the fraction (as F) into fr."""
@@ -194,22 +200,22 @@ def split(v, m, f, o, per, i0, i1, fr, F):
             i1[j] = k1 & 255
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def fade(t, F):
     return t * t * t * (t * (t * F(6.0) - F(15.0)) + F(10.0))
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def dot3(c, x, y, z, F):
     return gfield8(c, 0, F) * x + gfield8(c, 1, F) * y + gfield8(c, 2, F) * z
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def dot4(c, x, y, z, w, F):
     return dot3(c, x, y, z, F) + gfield8(c, 3, F) * w
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def hash3(tab, m, x0, x1, y0, y1, z0, z1, last, s, h):
     """The 8 corner lookups of a block, ``table[last][P[P[P[X] + Y] + Z]]`` (last = T_PERM:
     the hash itself, T_CODE3: its gradient code) into the byte arrays h[0..7] (corner c at
@@ -232,7 +238,7 @@ def hash3(tab, m, x0, x1, y0, y1, z0, z1, last, s, h):
         blut(tab, last, b11, z1, h[7], k)
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def hash4(tab, m, w0, w1, h, t0, t1, q0, q1):
     """The 4-D gradient codes of a block from its 3-D hashes h (overwritten with p[h]):
     q0[c] = q[(p[h_c] + T[W]) & 255] for the w-slice W = w0, q1[c] for w1."""
@@ -245,7 +251,7 @@ def hash4(tab, m, w0, w1, h, t0, t1, q0, q1):
             blut(tab, T_CODE4, h[c], t1, q1[c], k)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def lerp8(u, v, w, n0, n1, n2, n3, n4, n5, n6, n7):
     a = n0 + u * (n1 - n0)
     b = n2 + u * (n3 - n2)
@@ -256,7 +262,7 @@ def lerp8(u, v, w, n0, n1, n2, n3, n4, n5, n6, n7):
     return e + w * (g - e)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def noise3(h, j, fx, fy, fz, F):
     """Noise at sample j of a block from its corner codes h (``hash3`` with T_CODE3)."""
     gx, gy, gz = fx - F(1.0), fy - F(1.0), fz - F(1.0)
@@ -267,7 +273,7 @@ def noise3(h, j, fx, fy, fz, F):
                  dot3(h[6][j], fx, gy, gz, F), dot3(h[7][j], gx, gy, gz, F))
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def _slice4(q, j, fx, fy, fz, gx, gy, gz, u, v, w, fq, F):
     """The xyz cube of one w-slice from its corner codes q (``hash4``)."""
     return lerp8(u, v, w,
@@ -277,7 +283,7 @@ def _slice4(q, j, fx, fy, fz, gx, gy, gz, u, v, w, fq, F):
                  dot4(q[6][j], fx, gy, gz, fq, F), dot4(q[7][j], gx, gy, gz, fq, F))
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def noise4(q0, q1, j, fx, fy, fz, fq, F):
     gx, gy, gz, gq = fx - F(1.0), fy - F(1.0), fz - F(1.0), fq - F(1.0)
     u, v, w = fade(fx, F), fade(fy, F), fade(fz, F)
@@ -309,7 +315,7 @@ def _scratch(F):
     return cells, s, h, (stack_array(BLOCK, u8), stack_array(BLOCK, u8)), q0, q1, fr
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(inline="always", fastmath=_FM)  # one body per kernel: see the module doc (Layout)
 def octave_noise(bx, by, bz, bw, m, f, o, per, tab, sc, F, n, four):
     """n[:m] = the noise of octave o (lattice frequency f, period per) at the block's points
     (bw read only when ``four``); sc: ``_scratch``."""
@@ -329,18 +335,27 @@ def octave_noise(bx, by, bz, bw, m, f, o, per, tab, sc, F, n, four):
             n[j] = noise3(h, j, fx[j], fy[j], fz[j], F)
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _means(offset, four):
     """(E|n|, E(offset - |n|)**2): what a faded octave contributes to turbulence, ridged."""
     a_mean, s_mean = (ABS_MEAN4, SQ_MEAN4) if four else (ABS_MEAN3, SQ_MEAN3)
     return a_mean, offset * offset - 2.0 * offset * a_mean + s_mean
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
-def _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
-             out, four):
-    """The body of fractal3 (``four`` False: w is not read) and fractal4 (True). ``four`` is a
-    literal at both call sites, so after inlining LLVM drops the other variant's code."""
+@njit(cache=True, nogil=True, fastmath=_FM)
+def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
+            out, four):
+    """Fractal sum of 3-D (``four`` False; w is not read) or 4-D noise over rows [lo, hi) of
+    p (N, >= 3) float64 into out (N,) F. ``fractal3`` / ``fractal4`` call it.
+
+    Octave i (0 <= i < ceil(octaves)) is noise(xf(p) * lac**i + i * _STEP) with amplitude
+    gain**i, times min(1, octaves - i) (fractional octaves), times its footprint fade.
+    ``fw`` (N,) or (1,) float32: footprint in noise units (0 = none; octave_fade's isotropic
+    rule). ``period`` > 0 tiles octave i with period round(period * lac**i). mode: FBM,
+    TURBULENCE or RIDGED. One kernel for both: ``four`` is a run-time flag tested once per
+    block and octave, outside the loops over samples, and a kernel compiled once instead of
+    per dimension saves seconds of cold compilation.
+    """
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
     bw = stack_array(BLOCK, np.float64)
@@ -376,26 +391,17 @@ def _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mo
             out[b0 + j] = acc[j]
 
 
-@njit(cache=True, nogil=True, fastmath=_FM)
 def fractal3(lo, hi, p, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F, out):
-    """Fractal sum of 3-D noise over rows [lo, hi) of p (N, >= 3) float64 into out (N,) F.
-
-    Octave i (0 <= i < ceil(octaves)) is noise(xf(p) * lac**i + i * _STEP) with amplitude
-    gain**i, times min(1, octaves - i) (fractional octaves), times its footprint fade.
-    ``fw`` (N,) or (1,) float32: footprint in noise units (0 = none; octave_fade's isotropic
-    rule). ``period`` > 0 tiles octave i with period round(period * lac**i). mode: FBM,
-    TURBULENCE or RIDGED.
-    """
-    _fractal(lo, hi, p, xf[0], xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period,
-             F, out, False)  # xf[0] stands in for the unread w
+    """``fractal`` in 3-D (a kernel for ``parallel.run``)."""
+    fractal(lo, hi, p, xf[0], xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period,
+            F, out, False)  # xf[0] stands in for the unread w
 
 
-@njit(cache=True, nogil=True, fastmath=_FM)
 def fractal4(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
              out):
-    """``fractal3`` in 4-D: w (N,) or (1,) float64 is the fourth coordinate (time * speed),
+    """``fractal`` in 4-D: w (N,) or (1,) float64 is the fourth coordinate (time * speed),
     scaled by each octave's frequency but never shifted. w = 0 reproduces fractal3 where no
     octave is faded (no footprint, or fbm, whose faded octaves add 0): turbulence and ridged
     fade octaves to the 4-D means ABS_MEAN4 / SQ_MEAN4 instead of the 3-D ones."""
-    _fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
-             out, True)
+    fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
+            out, True)

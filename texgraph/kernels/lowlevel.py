@@ -17,6 +17,12 @@ from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+# The options of a kernel's helper: LLVM inlines it into its callers (``forceinline``), and
+# numba builds neither the CPython nor the cfunc wrapper, which only a call from Python needs
+# (cold compilation of every kernel measured ~15 % shorter without them; bench/compile.py).
+INLINE = {"forceinline": True, "no_cpython_wrapper": True, "no_cfunc_wrapper": True,
+          "nogil": True}
+
 
 @intrinsic
 def stack_ptr(typingctx, n, dtype):

@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
+from texgraph.kernels.lowlevel import INLINE
+
 
 @njit(cache=True, nogil=True)
 def _unit3(x, y, z):
@@ -36,7 +38,7 @@ def _gram_schmidt(tx, ty, tz, nx, ny, nz):
     return ux, uy, uz, m > 1e-6 * math.sqrt(tx * tx + ty * ty + tz * tz)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def plane_step(px, py, pz, fx, fy, fz, ax, ay, az, bx, by, bz, max_dp):
     """dp of the neighbour ray (origin a, direction b) on the plane through p with normal f,
     |dp| clamped to max_dp; returns (dp, |dp|). On scalars only (shapesurface's module doc:

@@ -47,6 +47,7 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels import fastmath
+from texgraph.kernels.lowlevel import INLINE
 
 _FM = {"nsz", "arcp", "contract", "afn"}  # never nnan/ninf
 FBM, TURBULENCE, RIDGED = 0, 1, 2
@@ -77,7 +78,7 @@ _TABLE.flags.writeable = False
 _KMAX = len(_TABLE) - 2
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def aa_weight(t, F):
     """Band-limit weight of an octave t octaves below the top of the fade (t = na - o):
     0 for t <= 0, 1 for t >= WIDTH, the tabulated ``fade_of(X_TOP - t)`` between."""
@@ -86,20 +87,20 @@ def aa_weight(t, F):
     a = _TABLE[k]
     return F(a + (u - k) * (_TABLE[k + 1] - a))
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def octave_count(d, inv_log_lac):
     """How many whole octaves a footprint d > 0 keeps at full weight under the old
     smoothstep rule, fractional and unclamped: (1 - log2 d) / log2 lacunarity (the octave
     with f d = 1). The caller clamps and handles d <= 0 (no limit)."""
     return (1.0 - fastmath.log2(min(max(d, 1e-300), 1e300))) * inv_log_lac
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def fade_top(d, inv_log_lac):
     """na of footprint d > 0: (X_TOP - log2 d) / log2 lacunarity, the octave index where
     the weight reaches 0; octave o has weight aa_weight(na - o)."""
     return octave_count(d, inv_log_lac) + (X_TOP - 1.0) * inv_log_lac
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def prepare(fw, b0, m, inv_log_lac, na, F):
     """na[j] = the top of sample j's fade (``fade_top``; 99 = no limit), from fw (N,) or
     (1,); returns (the block's lowest na - (WIDTH - 1), its highest na): octaves from
@@ -121,7 +122,7 @@ def prepare(fw, b0, m, inv_log_lac, na, F):
         top = max(top, na[j])
     return np.float64(low) - (WIDTH - 1.0), np.float64(top)
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def fade_weights(m, o, ncomp, low, na, aa, F):
     """aa[j] = the footprint weight of octave o (0 from ncomp on: not computed)."""
     if o >= ncomp:
@@ -136,7 +137,7 @@ def fade_weights(m, o, ncomp, low, na, aa, F):
             aa[j] = aa_weight(na[j] - fo, F)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def accumulate(mode, m, o, n, amp, aa, acc, prev, offset, feedback, mean_abs, mean_r, F):
     """Add octave o (noise n, fades aa) to acc; a faded octave contributes its mean instead.
     Ridged keeps its feedback signal in prev."""
@@ -155,7 +156,7 @@ def accumulate(mode, m, o, n, amp, aa, acc, prev, offset, feedback, mean_abs, me
             prev[j] = s
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM)
+@njit(**INLINE, fastmath=_FM)
 def combine(mode, m, o, ncomp, low, n, amp, na, aa, acc, prev, offset, feedback, mean_abs,
             mean_r, F):
     """Octave o of the isotropic rule into acc."""
@@ -196,7 +197,7 @@ _ETAB = np.stack([err_model(np.exp2(_E_LO + np.arange(257) * _E_STEP), k) for k 
 _ETAB.flags.writeable = False
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def tap_pattern(pattern):
     """(taps, cells along L, cells along S) of a pattern."""
     if pattern == SINGLE:
@@ -206,7 +207,7 @@ def tap_pattern(pattern):
     return (4, 4, 1) if pattern == LINE else (4, 2, 2)
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def tap_offset(pattern, t):
     """(s, t) of tap t of a pattern: the centre of its cell, in units of (L, S)."""
     if pattern == SINGLE:
@@ -218,7 +219,7 @@ def tap_offset(pattern, t):
     return 0.5 * (t // 2) - 0.25, 0.5 * (t % 2) - 0.25
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+@njit(**INLINE, fastmath=_FM, error_model="numpy")
 def _step(mx, duv, dpdu, dpdv, i):
     """The screen-axis step duv[i] through the tangents and mx into noise space (float32)."""
     a, b = duv[2 * i], duv[2 * i + 1]
@@ -229,7 +230,7 @@ def _step(mx, duv, dpdu, dpdv, i):
             mx[6] * vx + mx[7] * vy + mx[8] * vz)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+@njit(**INLINE, fastmath=_FM, error_model="numpy")
 def footprint_axes(i, mx, fields):
     """(Lx, Ly, Lz, Sx, Sy, Sz, a**2, b**2) of sample i, float32: its screen-axis steps
     (flattened (N, 2) float32 uv differentials through the flattened (N, 3) float32
@@ -260,7 +261,7 @@ def footprint_axes(i, mx, fields):
             (d * d if iso else a2 if keep else z), (d * d if iso else b2 if keep else z))
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def block_fields(geo, b0, m, uniform):
     """The fields of geo = (dp_width, duv_dx, duv_dy, dpdu, dpdv, scale) (flattened float32
     context fields; scale: the footprint's, float64) for samples [b0, b0 + m), indexed from
@@ -272,7 +273,7 @@ def block_fields(geo, b0, m, uniform):
             dpdu[3 * b0:3 * (b0 + m)], dpdv[3 * b0:3 * (b0 + m)], scale)
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+@njit(**INLINE, fastmath=_FM, error_model="numpy")
 def tap_weight(xa2, u2, v2, F):
     """The weight of an octave on a footprint of (f a)**2 = xa2 lattice cells squared whose
     taps' cells measure u2 = W_C (f a / na)**2 by v2 = W_C (f b / nb)**2: H H T, with T's
@@ -284,7 +285,7 @@ def tap_weight(xa2, u2, v2, F):
     return F(1.0) if u2 + v2 < F(W_ONE) else w
 
 
-@njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
+@njit(**INLINE, fastmath=_FM, error_model="numpy")
 def _err(mode, ls):
     """err_model at log2 s = ls, interpolated from _ETAB (0 below its range)."""
     u = min(max((ls - _E_LO) * (1.0 / _E_STEP), 0.0), 255.0)
@@ -293,6 +294,7 @@ def _err(mode, ls):
     return a + (u - k) * (_ETAB[mode, k + 1] - a)
 
 
+# INLINE without the wrappers would do, but tests/tap_rule.py calls it from Python
 @njit(forceinline=True, nogil=True, fastmath=_FM, error_model="numpy")
 def allocate(kk, gains, ncomp, spare, la, lb, log_lac, gain, octaves, mode):
     """Taps per octave into kk[:ncomp] (1, 2 or 4) for a block whose typical footprint is

@@ -19,7 +19,7 @@ from numba import njit
 from texgraph.kernels import fastmath as fm
 from texgraph.kernels.cells import M32, cell_hash
 from texgraph.kernels.gradient_noise import BLOCK
-from texgraph.kernels.lowlevel import stack_array
+from texgraph.kernels.lowlevel import INLINE, stack_array
 from texgraph.kernels.octave_fade import (
     PAIR,
     SINGLE,
@@ -34,13 +34,13 @@ _TINY = 1e-12
 _BIG = 1e15  # coordinates and widths are clamped here (NaN -> 0) so results stay finite
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _c(v):
     v = v if v == v else 0.0
     return min(max(v, -_BIG), _BIG)
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _tri(t):
     """Antiderivative of the square wave s(t) = (-1)**floor(t): period 2, 0 at even integers,
     1 at odd ones, linear in between."""
@@ -48,7 +48,7 @@ def _tri(t):
     return t if t < 1.0 else 2.0 - t
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _square_mean(t, w):
     """Mean of s over [t - w/2, t + w/2] (s(t) itself when w is ~0)."""
     t = t - 2.0 * np.floor(t * 0.5)  # only t mod 2 matters; keeps the difference well-conditioned
@@ -70,14 +70,14 @@ def checker3(lo, hi, q, w, out):
         out[i] = np.float32(min(max(0.5 + 0.5 * s, 0.0), 1.0))
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _pulse_int(t, a):
     """Antiderivative of the pulse train that is 1 where frac(t) is in [a/2, 1 - a/2]."""
     k = np.floor(t)
     return k * (1.0 - a) + min(max(t - k - 0.5 * a, 0.0), 1.0 - a)
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _pulse_mean(t0, t1, a):
     """Mean of the pulse train over [t0, t1] (its value at t0 when the interval is ~0)."""
     k = np.floor(t0)
@@ -132,7 +132,7 @@ def bricks(lo, hi, q, w, bw, bh, mortar, shift, seed, mask, bid):
         mask[i] = np.float32(min(max(val, 0.0), 1.0))
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _saw_int(t):
     """Antiderivative of frac(t)."""
     k = np.floor(t)
@@ -175,13 +175,13 @@ def gradient(lo, hi, q, w, kind, repeat, out):
         out[i] = np.float32(min(max(v, 0.0), 1.0))
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _slot_pos(code, i):
     """(s, t) of slot i's cell centre under the tap pattern ``code`` (units of L, S)."""
     return tap_offset(code, i // 2 if code == PAIR else 0 if code == SINGLE else i)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _vein_filter(i, j, mx, d, freq, amp2v, fields, codes, spread):
     """(freq d . L, freq d . S, K) of sample i (row j of the block's ``fields``): the phase
     steps across the pixel's two axes (``octave_fade.footprint_axes``) and the filter
@@ -195,7 +195,7 @@ def _vein_filter(i, j, mx, d, freq, amp2v, fields, codes, spread):
     return dl, ds, k * fm.exp2_coarse(-0.5 / fm._LN2 * min(amp2v * spread[i], 1e4))
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _slot_sines(b0, nb, nsl, ph, dl, ds, amp, slots, codes, res, libm):
     """res[j] = the sum over nsl of the 4 slots (evenly spread: 1, 2 or all 4) of sample
     b0 + j's vein sine; returns how many phases were beyond the fast sine's range (the sums

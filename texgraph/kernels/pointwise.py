@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
+from texgraph.kernels.lowlevel import INLINE
 from texgraph.kernels.pattern import _BIG as QLIM
 from texgraph.kernels.pattern import _c
 
@@ -26,7 +27,7 @@ MATH_CODES = ("add", "subtract", "multiply", "divide", "power", "minimum", "maxi
               "smoothstep")
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _fin(r):
     """NaN -> 0, clamp to +-BIG (np.nan_to_num then np.clip)."""
     if r != r:
@@ -34,7 +35,7 @@ def _fin(r):
     return min(max(r, -BIG), BIG)
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _nanmax(a, b):
     """np.maximum: NaN if either is NaN."""
     if a != a or b != b:
@@ -94,7 +95,7 @@ def count_bad(lo, hi, a, limit, counts):
         counts[c] = k
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _math1(op, a, b):
     if op == 0:
         return a + b
@@ -216,7 +217,7 @@ def wood_rings(lo, hi, q, d, grain, fw, rings, distortion, amount, filtered, out
         out[j] = np.float32(min(max(v, 0.0), 1.0) if v == v else v)
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _unit(x, y, z, out, j):
     """out[j] = (x, y, z) / |.| with non-finite components read as 0; (0, 0, 1) when the
     length is <= 1e-12 (texgraph.nodes.image_nodes)."""

@@ -32,6 +32,8 @@ import math
 
 from numba import njit
 
+from texgraph.kernels.lowlevel import INLINE
+
 SPHERE, GRID, PLANE, CUBE, TORUS = 0, 1, 2, 3, 4
 KINDS = {"sphere": SPHERE, "sphere_grid": GRID, "plane": PLANE, "cube": CUBE, "torus": TORUS}
 
@@ -40,7 +42,7 @@ _NEAR = 0.05  # torus: Newton takes over within this fraction of r of the tube
 _SLOPE = 0.25  # ... when the ray's distance falls at least this fast (about 14 degrees)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _sphere(ox, oy, oz, dx, dy, dz, cx, cy, cz):
     """(t, inside) for the unit sphere at c; t = -1 on a miss."""
     px, py, pz = ox - cx, oy - cy, oz - cz
@@ -59,7 +61,7 @@ def _sphere(ox, oy, oz, dx, dy, dz, cx, cy, cz):
     return -1.0, False
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _plane(ox, oy, oz, dx, dy, dz):
     """(t, seen from the back) for the square [-1, 1]^2 at z = 0."""
     if abs(dz) > 1e-300:
@@ -69,7 +71,7 @@ def _plane(ox, oy, oz, dx, dy, dz):
     return -1.0, False
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _cube(ox, oy, oz, dx, dy, dz):
     """(t, face, inside) for the box [-1, 1]^3."""
     o = (ox, oy, oz)
@@ -96,7 +98,7 @@ def _cube(ox, oy, oz, dx, dy, dz):
     return tf, 2 * af + (0 if d[af] > 0.0 else 1), True
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _torus(ox, oy, oz, dx, dy, dz, big, small):
     """(t, inside) by sphere tracing the exact torus distance inside its bounding sphere and
     the slab |y| <= r; once within _NEAR r of the tube, approaching it at a slope steeper
@@ -140,7 +142,7 @@ def _torus(ox, oy, oz, dx, dy, dz, big, small):
     return -1.0, False
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _tube(ox, oy, oz, dx, dy, dz, big, small, sign, t):
     """(f, df/dt) of f(t) = sign * (distance of o + t d to the torus surface)."""
     px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
@@ -153,7 +155,7 @@ def _tube(ox, oy, oz, dx, dy, dz, big, small, sign, t):
     return sign * (e - small), sign * g
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _newton(ox, oy, oz, dx, dy, dz, big, small, sign, t0):
     """The root of f (``_tube``) ahead of t0, where 0 < f(t0) < _NEAR r: -1 unless the ray
     approaches steeply (f' < -_SLOPE) and Newton converges within the reach of that slope
@@ -177,7 +179,7 @@ def _newton(ox, oy, oz, dx, dy, dz, big, small, sign, t0):
     return -1.0
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _grid(ox, oy, oz, dx, dy, dz, rows, cols, spacing):
     """(t, sphere index, inside): only spheres whose cell the ray crosses within |z| <= 1."""
     c0, c1, r0, r1 = 0, cols - 1, 0, rows - 1
@@ -202,7 +204,7 @@ def _grid(ox, oy, oz, dx, dy, dz, rows, cols, spacing):
 
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _hit(kind, prm0, prm1, prm2, ox, oy, oz, dx, dy, dz):
     """(t, primitive, inside) of the unit-direction ray on shape ``kind`` (KINDS; prm: torus
     (R, r), grid (rows, cols, spacing))."""
@@ -220,7 +222,7 @@ def _hit(kind, prm0, prm1, prm2, ox, oy, oz, dx, dy, dz):
     return _grid(ox, oy, oz, dx, dy, dz, int(prm0), int(prm1), prm2)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def ray_of(arrays, ro, rd, f, ortho, w, h, i, j):
     """Ray (origin, direction) of pixel (i, j): from the ray arrays ro / rd ((N, 3) or one
     row for all) when ``arrays``, else made here (``_pixel_ray``)."""
@@ -232,7 +234,7 @@ def ray_of(arrays, ro, rd, f, ortho, w, h, i, j):
     return _pixel_ray(f, ortho, w, h, i, j)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _pixel_ray(f, ortho, w, h, i, j):
     """(origin, D unnormalised) of pixel (i, j); f = the frame as a 12-tuple (module doc)."""
     gx = 2.0 * (j + 0.5) / w - 1.0
@@ -243,14 +245,14 @@ def _pixel_ray(f, ortho, w, h, i, j):
     return f[0], f[1], f[2], f[3] + ex, f[4] + ey, f[5] + ez
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _flat(a):
     """A (4, 3) float64 array as a 12-tuple (row-major)."""
     return (a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2], a[2, 0], a[2, 1], a[2, 2],
             a[3, 0], a[3, 1], a[3, 2])
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _flat9(a):
     """A (3, 3) float64 array as a 9-tuple (row-major)."""
     return (a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2], a[2, 0], a[2, 1], a[2, 2])

@@ -23,6 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
+from texgraph.kernels.lowlevel import INLINE
 from texgraph.kernels.meshsurface import _clamp, plane_step
 from texgraph.kernels.primary import CUBE, GRID, KINDS, PLANE, SPHERE, _flat, _flat9, ray_of
 
@@ -30,7 +31,7 @@ __all__ = ["KINDS", "outputs", "surface", "surface_rows"]
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _sphere_frame(x, y, z):
     """Unit-sphere frame at the direction (x, y, z): (q, u, v, T, B, |dp/du|, |dp/dv|); N = q.
     cos phi, sin phi = z / rho, x / rho (rho = hypot(x, z)), as cos(atan2(x, z)) and
@@ -45,7 +46,7 @@ def _sphere_frame(x, y, z):
             (cp, 0.0, -sp), (-cos_t * sp, sin_t, -cos_t * cp), _TWO_PI * sin_t, math.pi)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _cos_sin(a, b, h):
     """(cos, sin) of atan2(a, b) given h = hypot(a, b); (1, 0) when h = 0, as atan2(0, 0)."""
     if h > 0.0:
@@ -53,7 +54,7 @@ def _cos_sin(a, b, h):
     return 1.0, 0.0
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _frame(kind, big, small, cen, cn, ct, cb, px, py, pz):
     """(context p, hit p, u, v, N, T, B, |dp/du|, |dp/dv|) of the shape at the ray's hit p;
     ``cen`` a grid sphere's centre, (cn, ct, cb) a cube face's (normal, u axis, v axis);
@@ -83,7 +84,7 @@ def _frame(kind, big, small, cen, cn, ct, cb, px, py, pz):
             (cp, 0.0, -sp), (-ss * sp, cs, -ss * cp), _TWO_PI * ring, _TWO_PI * small)
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _turn(rot, v, s):
     """s * rot @ v (object to world); rot a row-major 9-tuple."""
     return (s * (rot[0] * v[0] + rot[1] * v[1] + rot[2] * v[2]),
@@ -91,14 +92,14 @@ def _turn(rot, v, s):
             s * (rot[6] * v[0] + rot[7] * v[1] + rot[8] * v[2]))
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def _duv(e, t, b, inv_u, inv_v, max_duv):
     """(dp . T / |dp/du|, dp . B / |dp/dv|) clamped to max_duv."""
     return (_clamp((e[0] * t[0] + e[1] * t[1] + e[2] * t[2]) * inv_u, max_duv),
             _clamp((e[0] * b[0] + e[1] * b[1] + e[2] * b[2]) * inv_v, max_duv))
 
 
-@njit(forceinline=True, nogil=True, error_model="numpy")
+@njit(**INLINE, error_model="numpy")
 def surface(kind, big, small, cen, cn, ct, cb, rot, dif, max_dp, max_duv, o, r, th, ins):
     """One hit: the ray (origin o, D = r unnormalised) hits at distance th along D / |D|
     (``ins`` 1 from inside); shape as ``_frame``; ``rot`` object to world (9-tuple), ``dif``

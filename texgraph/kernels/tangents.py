@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
+from texgraph.kernels.lowlevel import INLINE
 from texgraph.kernels.parallel import run
 
 _FLT_MIN = float(np.finfo(np.float32).tiny)
@@ -90,7 +91,7 @@ def weld_kernel(positions, normals, uv, group):
     return groups
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _unit3(x, y, z):
     """(x, y, z) / its length, unchanged where the length is 0."""
     n = math.sqrt(x * x + y * y + z * z)
@@ -100,14 +101,14 @@ def _unit3(x, y, z):
     return x, y, z
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _flat(nx, ny, nz, x, y, z):
     """(x, y, z) minus its component along the unit normal n."""
     d = nx * x + ny * y + nz * z
     return x - d * nx, y - d * ny, z - d * nz
 
 
-@njit(forceinline=True, nogil=True)
+@njit(**INLINE)
 def _across(nx, ny, nz, x, y, z):
     """(x, y, z) minus its component along the unit normal n, normalised."""
     x, y, z = _flat(nx, ny, nz, x, y, z)

@@ -1,7 +1,7 @@
 # texgraph: `make run` starts the service on an example; `make test` runs every test.
 # Both create .venv when missing, install the project (with its dev extras) into it, and run
-# `texgraph warmup`, which compiles every numba kernel into the on-disk cache (about a minute
-# on 2 cores the first time; a few seconds to check a warm cache afterwards). Both also install
+# `texgraph warmup`, which compiles every numba kernel into the on-disk cache (about half a
+# minute on 2 cores the first time; a few seconds to check a warm cache afterwards). Both also install
 # the web editor's canvas library with npm (`npm ci` in web/, from web/package-lock.json) into
 # the git-ignored web/node_modules; that needs Debian's npm, installed when missing. `make test`
 # also installs the tests' JavaScript tools: the glTF validator, three.js and the MikkTSpace

@@ -152,18 +152,27 @@ def part1():
 
 
 def _camera_edits(scene) -> dict:
-    """A camera orbit step per frame on each analytic shape with a constant material (the
-    pass and the channels are new every frame, nothing else changes): stage medians of RUNS
-    frames per shape, the shapes interleaved frame by frame (after one warm-up round)."""
+    """A camera orbit step per frame on each analytic shape with a constant material, a
+    graph of literal channels evaluated by a real Engine (the pass and the context are new
+    every frame, nothing else changes): stage medians of RUNS frames per shape, the shapes
+    interleaved frame by frame (after one warm-up round)."""
+    from texgraph.core.engine import Engine
+
     shapes = ("sphere", "plane", "cube", "torus", "sphere_grid")
-    ev = CachedEval(specular=(0.5, 0.5, 0.5), diffuse=(0.6, 0.5, 0.4))
+    graph = load({"texgraph": 1, "nodes": {}, "outputs": {
+        "diffuse": [0.6, 0.5, 0.4], "specular": [0.5, 0.5, 0.5]}})
+    engine = Engine()
+
+    def ev(ctx, channels):
+        out, st = engine.evaluate(graph, ctx, channels)
+        return out, st.to_dict()
+
     rows = {s: [] for s in shapes}
     for k in range(RUNS + 1):
         for shape in shapes:
             s = scene.model_copy(update={"geometry": load_scene({"geometry": shape}).geometry})
             a = 0.01 * (k + 1)  # radians about y, a new camera (and pass) every frame
             cam = _orbit(s, a)
-            ev.memo.clear()  # a constant material's arrays are made for each new pass
             CACHE.clear()  # as a long orbit in steady state: the oldest pass's memory reused
             _, st = render_scene(s.model_copy(update={"camera": cam}), SIZE, SIZE, ev,
                                  output="srgb8")

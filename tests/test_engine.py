@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 import texgraph
-from texgraph.core.channels import CHANNELS
+from texgraph.core.arrays import convert
+from texgraph.core.channels import CHANNELS, LUMA
 from texgraph.core.context import grid_context
-from texgraph.core.engine import LUMA, Engine, convert, cull
+from texgraph.core.engine import Engine, cull
 from texgraph.core.spec import REGISTRY, InputSpec, NodeSpec, OutputSpec, ParamSpec, register
 
 
@@ -485,3 +486,26 @@ def test_unchanged_upstream_nodes_are_not_re_run_on_a_stack_tail(monkeypatch):
     eng2.evaluate(g(0.45), ctx, ["height"])
     _, st = eng2.evaluate(g(0.45), stack, ["height"])
     assert "w" not in st.evaluated and "w" in st.cached
+
+
+def test_literal_channels_reuse_one_clamped_array_across_contexts():
+    """A literal channel is the first n rows of one read-only array per (channel, value),
+    clamped like any channel; a new context of no more samples (a camera move) reuses it,
+    a larger one gets a new array, and the values are always the clamped literal."""
+    graph = texgraph.load({"texgraph": 1, "nodes": {}, "outputs": {"diffuse": [2.0, 0.25, -1.0],
+                                                                   "shininess": 40.0}})
+    engine = Engine()
+    got = {}
+    for w, h in ((10, 10), (5, 10), (30, 10), (7, 3)):
+        out, _ = engine.evaluate(graph, grid_context(w, h), ["diffuse", "shininess",
+                                                              "specular"])
+        got[w * h] = out
+        n = w * h
+        np.testing.assert_array_equal(out["diffuse"], np.tile([1.0, 0.25, 0.0], (n, 1)))
+        np.testing.assert_array_equal(out["shininess"], np.full(n, 40.0, np.float32))
+        for a in out.values():
+            assert a.dtype == np.float32 and a.flags.c_contiguous and not a.flags.writeable
+            assert a.shape[0] == n
+    assert np.shares_memory(got[50]["diffuse"], got[100]["diffuse"])  # reused
+    assert not np.shares_memory(got[300]["diffuse"], got[100]["diffuse"])  # grown
+    assert np.shares_memory(got[21]["diffuse"], got[300]["diffuse"])

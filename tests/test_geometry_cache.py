@@ -45,3 +45,55 @@ def test_pass_bytes_count_the_built_differential_stacks():
     assert gp.nbytes == before + stack_bytes  # the tail is a view of the stack: counted once
     assert all(np.shares_memory(getattr(stack.tail, f), getattr(stack, f)) for f in fields)
     assert stack.tail.family == stack.head.family + "+d(0.0)tail"
+
+
+def _arrays(gp):
+    c = gp.ctx
+    return {"pix2pt": gp.pix2pt, "normal": gp.normal, "side": gp.side, "tangent": gp.tangent,
+            "bitangent": gp.bitangent, "view": gp.view, "position": gp.position,
+            "len_u": gp.len_u, "len_v": gp.len_v, "prim": gp.prim, "uv": c.uv, "p": c.p,
+            "duv_dx": c.duv_dx, "duv_dy": c.duv_dy, "dp_width": c.dp_width, "dpdu": c.dpdu,
+            "dpdv": c.dpdv}
+
+
+def _data(a):
+    return a.__array_interface__["data"][0]
+
+
+def test_pass_memory_is_reused_only_once_nothing_references_it(monkeypatch):
+    """An analytic pass's arrays are views of one block (renderer/passmemory.py): a pass
+    built while another lives never shares its memory nor changes it; once the older pass
+    is gone its block serves the next one, whose values are those of a pass built in new
+    memory; a view still held (here of uv) keeps a block from being handed out."""
+    from texgraph.renderer import geometry, passmemory
+
+    monkeypatch.setattr(geometry, "BLOCKS", passmemory._Blocks())
+    scene = load_scene({"geometry": "plane"})
+    cams = _orbit_cameras(scene, 4)
+
+    def build(cam):
+        return geometry.build_pass(scene.geometry, cam, 64, 48)
+
+    a = build(cams[0])
+    kept = {k: v.copy() for k, v in _arrays(a).items()}
+    where = _data(a.normal)
+    b = build(cams[1])
+    for k, v in _arrays(b).items():
+        assert not np.shares_memory(v, _arrays(a)[k]) and not np.shares_memory(v, a.normal), k
+    for k, v in _arrays(a).items():
+        np.testing.assert_array_equal(v, kept[k])  # untouched by b
+    del a, v  # the loop variable held one of a's arrays
+    c = build(cams[2])
+    assert _data(c.normal) == where  # a's block, reused
+    monkeypatch.setattr(geometry, "BLOCKS", passmemory._Blocks(keep=0))
+    fresh = build(cams[2])
+    for k, v in _arrays(c).items():
+        np.testing.assert_array_equal(v, _arrays(fresh)[k])  # bit for bit, k
+    monkeypatch.setattr(geometry, "BLOCKS", geometry.BLOCKS.__class__())
+    held = geometry.BLOCKS
+    d = build(cams[3])
+    uv0 = d.ctx.uv[:, 0]
+    del d
+    e = build(cams[0])
+    assert not np.shares_memory(e.normal, uv0)  # d's block is still referenced
+    assert len(held._held) == 2

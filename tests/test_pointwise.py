@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from texgraph.core.arrays import FLOAT_LIMIT, sanitize
 from texgraph.core.channels import LUMA
-from texgraph.core.engine import FLOAT_LIMIT, sanitize
 from texgraph.nodes import pattern_nodes, utility
 from texgraph.nodes.noise_nodes import transform_params
 from texgraph.nodes.transform import transform_matrix

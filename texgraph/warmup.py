@@ -2,7 +2,7 @@
 
 numba compiles an ``@njit(cache=True)`` kernel on its first call with a new type signature
 and stores the machine code in its cache folder (``texgraph.kernels.cache_dir()``). Compiling
-all of texgraph's kernels takes about a minute on two cores; loading them from the cache
+all of texgraph's kernels takes about half a minute on two cores; loading them from the cache
 takes about a second. ``warm_up()`` makes those first calls on purpose, on tiny (8 x 8)
 problems derived from the declarations, not from a list of names:
 
@@ -348,10 +348,11 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None,
 
 
 def default_jobs() -> int:
-    """Processes for ``texgraph warmup``: 1. Measured (bench/compile.py, 2 cores, load 1.7,
-    medians of 2 cold runs): one process 38 s, two 49 s. The kernels inline dozens of
-    helpers compiled per process (LLVM-level inlining, which keeps each kernel's own compile
-    short), and nearly every job needs the noise and renderer kernels, so a second process
-    mostly compiles the same helpers again while both share the cores and memory bandwidth.
-    ``--jobs 2`` still splits the jobs."""
-    return 1
+    """Processes for ``texgraph warmup``: 2 where the process may use 2 or more cores, else
+    1. Measured (bench/compile.py ``--modes warmup1,warmup2``, 2 cores, medians of 2 cold
+    runs): one process 38.3 s, two 31.6 s. (Before the helpers lost their CPython wrappers
+    and the fractal kernels their 3-D / 4-D twins it was the other way round, 38 s against
+    49 s: each process compiled the same large helpers again.)"""
+    from texgraph.kernels.parallel import threads
+
+    return 2 if threads() >= 2 else 1

@@ -318,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("warmup", parents=[common],
                        help="compile every kernel into the cache (set-up runs it)")
     w.add_argument("--jobs", type=int, default=0, metavar="N",
-                   help="processes (default: 1, the fastest measured)")
+                   help="processes (default: 2 with 2 or more cores, else 1)")
     w.add_argument("--all", action="store_true",
                    help="also the lazy kernels (mesh renders), which otherwise compile on "
                         "first use")

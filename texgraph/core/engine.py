@@ -13,63 +13,21 @@ import contextlib
 import hashlib
 import json
 import time as _time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 
 from texgraph.core import diagnostics
+from texgraph.core.arrays import convert, literal_array, sanitize
 from texgraph.core.cache import ResultCache
-from texgraph.core.channels import CHANNELS, LUMA
+from texgraph.core.channels import CHANNELS
 from texgraph.core.context import EvalContext
 from texgraph.core.errors import EvaluationError, FieldError, GraphError, Problem
 from texgraph.core.fileio import using_image_root
 from texgraph.core.graph import Graph, Link, Literal, Ref
 from texgraph.core.stats import Stats
-from texgraph.kernels.lowlevel import readonly
-from texgraph.kernels.parallel import run
-from texgraph.kernels.pointwise import COUNT_CHUNK, count_bad
 
-FLOAT_LIMIT = np.float32(1e30)
 Results = dict[str, dict[str, np.ndarray]]  # node id -> output name -> (N, ...) array
-
-
-def convert(value: np.ndarray, src: str, dst: str) -> np.ndarray:
-    """Socket conversion: float -> color/vector broadcast; color -> float luminance (Rec. 709
-    weights 0.2126, 0.7152, 0.0722 on linear RGB)."""
-    if src == dst:
-        return value
-    if src == "float" and dst in ("color", "vector"):
-        dtype = np.float32 if dst == "color" else np.float64
-        return np.repeat(value.astype(dtype)[:, None], 3, axis=1)
-    if src == "color" and dst == "float":
-        return np.asarray(value @ LUMA, np.float32)
-    raise TypeError(f"no conversion from {src} to {dst}")
-
-
-def literal_array(value: float | Sequence[float], socket: str, n: int) -> np.ndarray:
-    """A literal broadcast over n samples (a single number fills all three components)."""
-    if socket == "float":
-        return np.full(n, value, np.float32)
-    dtype = np.float32 if socket == "color" else np.float64
-    return np.tile(np.broadcast_to(np.asarray(value, dtype), (3,)), (n, 1))
-
-
-def sanitize(arr: np.ndarray) -> tuple[np.ndarray, int]:
-    """Replace NaN by 0 and clamp to +-1e30; returns (array, number of values changed)."""
-    if arr.dtype.kind != "f":
-        return arr, 0
-    flat = arr.reshape(-1) if arr.flags.c_contiguous else None
-    if flat is not None and arr.dtype in (np.float32, np.float64):
-        counts = np.zeros(max(1, -(-flat.shape[0] // COUNT_CHUNK)), np.int64)
-        run(count_bad, counts.shape[0], readonly(flat), arr.dtype.type(FLOAT_LIMIT), counts,
-            min_chunk=1)
-        count = int(counts.sum())
-    else:
-        count = int((~np.isfinite(arr) | (np.abs(arr) > FLOAT_LIMIT)).sum())
-    if count:
-        arr = np.nan_to_num(arr, nan=0.0, posinf=float(FLOAT_LIMIT), neginf=-float(FLOAT_LIMIT))
-        np.clip(arr, -FLOAT_LIMIT, FLOAT_LIMIT, out=arr)
-    return arr, count
 
 
 def channel_roots(graph: Graph, channels: Iterable[str]) -> dict[str, Ref]:
@@ -394,14 +352,32 @@ class Engine:
     def _channel(self, graph: Graph, ch: str, ref: Ref, results: Results, n: int) -> np.ndarray:
         spec = CHANNELS[ch]
         if isinstance(ref, Literal):
-            arr = literal_array(ref.value, spec.socket, n)
-        else:
-            arr = convert(results[ref.node][ref.output], graph.socket_of(ref), spec.socket)
-        if spec.lo is None and spec.hi is None:
-            return np.array(arr, np.float32)  # a private copy (cached arrays stay intact)
-        # one pass: clipping before or after the float32 rounding gives the same values
-        # (rounding is monotonic and the bounds are float32 numbers)
-        return np.clip(arr, spec.lo, spec.hi, out=np.empty(arr.shape, np.float32))
+            return self._literal_channel(ch, ref.value, n)
+        arr = convert(results[ref.node][ref.output], graph.socket_of(ref), spec.socket)
+        return _clamped(ch, arr)
+
+    def _literal_channel(self, ch: str, value, n: int) -> np.ndarray:
+        """A literal channel: the first n rows of one read-only array per (channel, value),
+        made again only when a larger n is asked for (with 1/8 spare rows). Why: a camera
+        move is a new context every frame, and filling the constant channels of every
+        visible point anew cost ~9 ms of a 512^2 frame of a constant material."""
+        key = ("literal channel", ch, repr(value))
+        hit = self.cache.get(key)
+        if hit is None or hit["channel"].shape[0] < n:
+            spec = CHANNELS[ch]
+            hit = {"channel": _clamped(ch, literal_array(value, spec.socket, n + n // 8))}
+            self.cache.put(key, hit, ("literal channel", ch))
+        return hit["channel"][:n]
+
+
+def _clamped(ch: str, arr: np.ndarray) -> np.ndarray:
+    """A private float32 copy of a channel's values, clamped to the channel's range."""
+    spec = CHANNELS[ch]
+    if spec.lo is None and spec.hi is None:
+        return np.array(arr, np.float32)  # a private copy (cached arrays stay intact)
+    # one pass: clipping before or after the float32 rounding gives the same values
+    # (rounding is monotonic and the bounds are float32 numbers)
+    return np.clip(arr, spec.lo, spec.hi, out=np.empty(arr.shape, np.float32))
 
 
 _default: Engine | None = None

@@ -180,19 +180,19 @@ def surface_rows(lo, hi, kind, prm, centres, cube, rot, frame, ortho, w, h, ro, 
             n += 1
 
 
-def outputs(n: int, m: int = 0) -> tuple:
+def outputs(n: int, m: int = 0, take=None) -> tuple:
     """The kernel's output arrays for n hits, in its argument order (GeometryPass dtypes),
-    then pix2pt (m,) int32 and the points' primitives (n,) int32: views of one block. Why
-    one: freeing a pass then returns one large chunk that the allocator hands back to the
-    next pass without new pages; a dozen medium arrays were each returned to the system and
-    faulted in again (tens of ms per camera edit here)."""
+    then pix2pt (m,) int32 and the points' primitives (n,) int32: views of one block of
+    bytes, ``take(nbytes)`` (default: a new one). Why one: a block can be handed to the next
+    pass whole (texgraph/renderer/passmemory.py) instead of a dozen arrays each
+    returned to the system and faulted in again (tens of ms per camera edit here)."""
     f32, f64, i32 = np.float32, np.float64, np.int32
     layout = [(f64, (n, 3)), (f64, (n, 2)), (f32, (n, 2)), (f32, (n, 2)), (f32, (n,)),
               (f32, (n, 3)), (f32, (n, 3)), (f32, (n, 3)), (f32, (n,)), (f32, (n, 3)),
               (f32, (n, 3)), (f32, (n, 3)), (f64, (n, 3)), (f32, (n, 2)), (i32, (m,)),
               (i32, (n,))]
     sizes = [-(-int(np.prod(shape)) * np.dtype(t).itemsize // 64) * 64 for t, shape in layout]
-    block = np.empty(sum(sizes), np.uint8)
+    block = np.empty(sum(sizes), np.uint8) if take is None else take(sum(sizes))
     out, at = [], 0
     for (t, shape), size in zip(layout, sizes, strict=True):
         count = int(np.prod(shape))

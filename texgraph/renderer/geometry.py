@@ -30,7 +30,6 @@ import hashlib
 import json
 import threading
 from collections import OrderedDict
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,13 +39,12 @@ from texgraph.kernels import primary, shapesurface
 from texgraph.kernels.parallel import run
 from texgraph.renderer import meshpass
 from texgraph.renderer.camera import CameraSetup, rotation_matrix, screen_samples, setup_camera
+from texgraph.renderer.passmemory import BLOCKS, scratch
 from texgraph.renderer.scene import Mesh, SphereGrid, Torus
 
 MAX_DUV = 0.5  # a footprint wider than half the texture covers all of it anyway
 MAX_DP = 4.0  # object-space footprint clamp (grazing rays hit the tangent plane far away)
 _ROW_CHUNK = 16  # rows per parallel chunk of the pixel kernels (a row is W rays)
-_SPARE: list[tuple] = []  # per-ray scratch (t, prim, inside) of finished pixel passes
-_SPARE_LOCK = threading.Lock()
 
 # cube faces +x, -x, +y, -y, +z, -z: (normal, u axis, v axis) with u x v = normal
 _CUBE = np.array([
@@ -159,25 +157,6 @@ def _key(geometry, camera, width, height, supersample, prefix="render:") -> str:
     return prefix + hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
 
 
-@contextmanager
-def _scratch(m: int):
-    """(t, prim, inside) arrays of m rays, reused across passes: a camera edit is a new pass
-    every frame, and fresh pages cost more here than the cast itself."""
-    with _SPARE_LOCK:
-        k = next((k for k, s in enumerate(_SPARE) if s[0].shape[0] >= m), None)
-        held = None if k is None else _SPARE.pop(k)
-    if held is None:
-        held = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.int8))
-    try:
-        yield tuple(a[:m] for a in held)
-    finally:
-        with _SPARE_LOCK:
-            _SPARE.append(held)
-            if len(_SPARE) > 2:  # keep the two largest
-                _SPARE.sort(key=lambda s: s[0].shape[0])
-                del _SPARE[0]
-
-
 def _grid_centres(g: SphereGrid) -> np.ndarray:
     r, c = np.meshgrid(np.arange(g.rows), np.arange(g.cols), indexing="ij")
     cx = (c.ravel() - (g.cols - 1) / 2.0) * g.spacing
@@ -276,14 +255,14 @@ def _shape_pass(geometry, cs, rot, diffs, width, height, ss, key) -> GeometryPas
     w = width * ss * ss
     prm, centres = _shape_params(geometry)
     kind = shapesurface.KINDS[geometry.type]
-    with _scratch(m) as (t, prim, inside):
+    with scratch(m) as (t, prim, inside):
         counts = np.empty(height, np.int64)
         run(primary.cast_rows, height, kind, prm, frame, cs.ortho, w, height, ro, rd, t, prim,
             inside, counts, min_chunk=_ROW_CHUNK)
         first = np.zeros(height, np.int64)
         np.cumsum(counts[:-1], out=first[1:])
         n = int(first[-1] + counts[-1])
-        *outs, pix2pt, prim_pt = shapesurface.outputs(n, m)
+        *outs, pix2pt, prim_pt = shapesurface.outputs(n, m, BLOCKS.take)
         run(shapesurface.surface_rows, height, kind, prm, centres, _CUBE, rot, frame, cs.ortho, w,
             height, ro, rd, t, prim, inside, first, diffs, MAX_DP, MAX_DUV, pix2pt, prim_pt,
             *outs, min_chunk=_ROW_CHUNK)

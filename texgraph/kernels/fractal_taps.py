@@ -67,7 +67,7 @@ def _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F):
     fields = of.block_fields(geo, b0, m, uniform)
     cf = F(c)
     if uniform:
-        r = of.footprint_axes(0, mx, fields)
+        r = of.footprint_axes(np.int64(0), mx, fields)  # int64, as below: one signature
         for j in range(m):
             la[0][j], la[1][j], la[2][j] = F(r[6]), cf * F(r[6]), cf * F(r[7])
     else:

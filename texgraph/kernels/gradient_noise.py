@@ -325,12 +325,12 @@ def octave_noise(bx, by, bz, bw, m, f, o, per, tab, sc, F, n, four):
     split(bz, m, f, o * _STEP[2], per, iz0, iz1, fz, F)
     if four:
         split(bw, m, f, 0.0, per, iw0, iw1, fq, F)
-        hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, T_PERM, s, h)
+        hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, np.int64(T_PERM), s, h)  # not literal:
         hash4(tab, m, iw0, iw1, h, t0, t1, q0, q1)
         for j in range(m):
             n[j] = noise4(q0, q1, j, fx[j], fy[j], fz[j], fq[j], F)
     else:
-        hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, T_CODE3, s, h)
+        hash3(tab, m, ix0, ix1, iy0, iy1, iz0, iz1, np.int64(T_CODE3), s, h)  # one signature
         for j in range(m):
             n[j] = noise3(h, j, fx[j], fy[j], fz[j], F)
 

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, Literal, TypeAlias, overload
 
 import numpy as np
 
+from texgraph.core.arrays import private_copy
 from texgraph.core.channels import CHANNELS
 from texgraph.core.context import EvalContext, check_region, grid_context, supersampled_grid_context
 from texgraph.core.engine import Engine, channel_roots, cull, default_engine, uv_readers
@@ -125,9 +126,9 @@ def bake(graph: GraphSource, width: int, height: int, time: float = 0.0,
         out = {ch: a.reshape(width * height, n * n, *a.shape[1:]).mean(axis=1,
                                                                          dtype=np.float64)
                .astype(np.float32) for ch, a in out.items()}
-    images = BakeResult({ch: a.reshape((height, width, 3) if sockets[ch] != "float"
-                                       else (height, width)).copy() for ch, a in out.items()},
-                        sockets=sockets)
+    images = BakeResult({ch: private_copy(a).reshape((height, width, 3) if sockets[ch] != "float"
+                                                   else (height, width))
+                         for ch, a in out.items()}, sockets=sockets)
     stats.pixels, stats.supersample = width * height, n
     return (images, stats) if return_stats else images
 

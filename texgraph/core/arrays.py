@@ -10,7 +10,7 @@ import numpy as np
 from texgraph.core.channels import LUMA
 from texgraph.kernels.lowlevel import readonly
 from texgraph.kernels.parallel import run
-from texgraph.kernels.pointwise import COUNT_CHUNK, count_bad
+from texgraph.kernels.pointwise import COUNT_CHUNK, copy_flat, count_bad
 
 FLOAT_LIMIT = np.float32(1e30)
 
@@ -52,3 +52,11 @@ def sanitize(arr: np.ndarray) -> tuple[np.ndarray, int]:
         arr = np.nan_to_num(arr, nan=0.0, posinf=float(FLOAT_LIMIT), neginf=-float(FLOAT_LIMIT))
         np.clip(arr, -FLOAT_LIMIT, FLOAT_LIMIT, out=arr)
     return arr, count
+
+
+def private_copy(a: np.ndarray) -> np.ndarray:
+    """A writable C-contiguous float32 copy of ``a``, made by threads (parallel.run)."""
+    src = np.ascontiguousarray(a, np.float32)
+    out = np.empty(src.shape, np.float32)
+    run(copy_flat, src.size, readonly(src.reshape(-1)), out.reshape(-1))
+    return out

@@ -95,6 +95,14 @@ def count_bad(lo, hi, a, limit, counts):
         counts[c] = k
 
 
+@njit(cache=True, nogil=True)
+def copy_flat(lo, hi, src, dst):
+    """dst[lo:hi] = src[lo:hi] (float32): a copy split over threads, for the arrays handed
+    to users, whose fresh pages cost more than the copy itself."""
+    for i in range(lo, hi):
+        dst[i] = src[i]
+
+
 @njit(**INLINE)
 def _math1(op, a, b):
     if op == 0:

@@ -47,7 +47,8 @@ machine code on its own, once per signature. Small helpers stay LLVM-inlined: in
 numba's level, each of their call sites is typed again, and converting all of them made the
 cold compilation twice as slow. One kernel serves 3-D and 4-D (``fractal``, and
 ``fractal_taps.fractal_taps``), with ``four`` a run-time flag. Together, cold compilation
-of every kernel went 59 -> 42 s -> 34 s (bench/compile.py), at the same speed and bits.
+of every kernel measured 59.3 -> 32.8 s and 72.7 -> 45.8 s in two interleaved rounds
+(bench/compile.py ``--trees``), at the same speed and bits.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ import contextlib
 import hashlib
 import json
 import time as _time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -356,7 +356,7 @@ class Engine:
         arr = convert(results[ref.node][ref.output], graph.socket_of(ref), spec.socket)
         return _clamped(ch, arr)
 
-    def _literal_channel(self, ch: str, value, n: int) -> np.ndarray:
+    def _literal_channel(self, ch: str, value: float | Sequence[float], n: int) -> np.ndarray:
         """A literal channel: the first n rows of one read-only array per (channel, value),
         made again only when a larger n is asked for (with 1/8 spare rows). Why: a camera
         move is a new context every frame, and filling the constant channels of every

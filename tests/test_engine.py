@@ -2,6 +2,7 @@
 bake conventions, threads, deep graphs."""
 
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -509,3 +510,21 @@ def test_literal_channels_reuse_one_clamped_array_across_contexts():
     assert np.shares_memory(got[50]["diffuse"], got[100]["diffuse"])  # reused
     assert not np.shares_memory(got[300]["diffuse"], got[100]["diffuse"])  # grown
     assert np.shares_memory(got[21]["diffuse"], got[300]["diffuse"])
+
+
+@pytest.mark.parametrize("kw", [{}, {"supersample": 2}, {"node": "veins"}])
+def test_baked_maps_are_the_callers_own(kw):
+    """bake hands out writable arrays that share nothing with the engine's cache: writing
+    into them changes no later bake (the channels are copied by threads, a supersampled
+    mean or a node's output is fresh already)."""
+    graph = texgraph.load(Path(__file__).resolve().parent.parent / "examples" / "marble.json")
+    engine = Engine()
+    first = texgraph.bake(graph, 12, 10, engine=engine, **kw)
+    want = {k: a.copy() for k, a in first.items()}
+    for a in first.values():
+        assert a.flags.writeable and a.flags.c_contiguous
+        a[...] = -7.0
+    again = texgraph.bake(graph, 12, 10, engine=engine, **kw)
+    assert sorted(again) == sorted(want)
+    for k, a in again.items():
+        np.testing.assert_array_equal(a, want[k])

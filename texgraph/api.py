@@ -126,9 +126,11 @@ def bake(graph: GraphSource, width: int, height: int, time: float = 0.0,
         out = {ch: a.reshape(width * height, n * n, *a.shape[1:]).mean(axis=1,
                                                                          dtype=np.float64)
                .astype(np.float32) for ch, a in out.items()}
-    images = BakeResult({ch: private_copy(a).reshape((height, width, 3) if sockets[ch] != "float"
-                                                   else (height, width))
-                         for ch, a in out.items()}, sockets=sockets)
+    # the engine's arrays are read-only and may be its cache's: copied; a supersampled mean
+    # or a node output's astype is already the caller's own
+    images = BakeResult({ch: (a if a.flags.writeable else private_copy(a)).reshape(
+        (height, width, 3) if sockets[ch] != "float" else (height, width))
+        for ch, a in out.items()}, sockets=sockets)
     stats.pixels, stats.supersample = width * height, n
     return (images, stats) if return_stats else images
 

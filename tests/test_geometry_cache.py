@@ -67,7 +67,7 @@ def test_pass_memory_is_reused_only_once_nothing_references_it(monkeypatch):
     memory; a view still held (here of uv) keeps a block from being handed out."""
     from texgraph.renderer import geometry, passmemory
 
-    monkeypatch.setattr(geometry, "BLOCKS", passmemory._Blocks())
+    monkeypatch.setattr(geometry, "BLOCKS", passmemory.Blocks())
     scene = load_scene({"geometry": "plane"})
     cams = _orbit_cameras(scene, 4)
 
@@ -85,7 +85,7 @@ def test_pass_memory_is_reused_only_once_nothing_references_it(monkeypatch):
     del a, v  # the loop variable held one of a's arrays
     c = build(cams[2])
     assert _data(c.normal) == where  # a's block, reused
-    monkeypatch.setattr(geometry, "BLOCKS", passmemory._Blocks(keep=0))
+    monkeypatch.setattr(geometry, "BLOCKS", passmemory.Blocks(keep=0))
     fresh = build(cams[2])
     for k, v in _arrays(c).items():
         np.testing.assert_array_equal(v, _arrays(fresh)[k])  # bit for bit, k
@@ -97,3 +97,25 @@ def test_pass_memory_is_reused_only_once_nothing_references_it(monkeypatch):
     e = build(cams[0])
     assert not np.shares_memory(e.normal, uv0)  # d's block is still referenced
     assert len(held._held) == 2
+
+
+def test_an_orbit_reuses_the_memory_of_the_passes_the_cache_lets_go():
+    """With the pass cache keeping its last versions of an orbit alive, the block of the
+    pass it evicts is handed to a later frame: a long orbit cycles through a bounded set
+    of blocks instead of new memory every frame."""
+    from texgraph.renderer import geometry
+
+    scene = load_scene({"geometry": "plane"})
+    lru = _LRU(versions=4)
+    blocks = geometry.Blocks(keep=lru.versions + 2)
+    old = geometry.BLOCKS
+    geometry.BLOCKS = blocks
+    try:
+        where = set()
+        for cam in _orbit_cameras(scene, 16):
+            gp, _ = lru.get(scene.geometry, cam, 64, 48)
+            where.add(gp.normal.base.__array_interface__["data"][0])  # the block
+            del gp
+    finally:
+        geometry.BLOCKS = old
+    assert len(where) <= lru.versions + 2, len(where)

@@ -39,7 +39,7 @@ from texgraph.kernels import primary, shapesurface
 from texgraph.kernels.parallel import run
 from texgraph.renderer import meshpass
 from texgraph.renderer.camera import CameraSetup, rotation_matrix, screen_samples, setup_camera
-from texgraph.renderer.passmemory import BLOCKS, scratch
+from texgraph.renderer.passmemory import Blocks, scratch
 from texgraph.renderer.scene import Mesh, SphereGrid, Torus
 
 MAX_DUV = 0.5  # a footprint wider than half the texture covers all of it anyway
@@ -364,3 +364,4 @@ class _LRU:
 
 
 CACHE = _LRU()
+BLOCKS = Blocks(keep=CACHE.versions + 2)  # the analytic passes' memory (passmemory)

@@ -32,17 +32,19 @@ def scratch(m: int):
                 del _SPARE[0]
 
 
-class _Blocks:
+class Blocks:
     """Byte blocks for the analytic passes' arrays (``shapesurface.outputs``), each handed
     out again once nothing references it any more: every array of a pass is a view of its
     block, so the block's reference count says whether a pass (or anything else: a context,
     a node result that kept a view of uv) still uses it. Why: a 512^2 plane's pass is ~40 MB,
     above glibc's largest mmap threshold (32 MB), so every new pass of a camera orbit got
-    fresh pages from the system and faulted them in: 6 ms of a 17 ms geometry pass. At most
-    ``keep`` blocks are held; a block is made with 1/8 spare bytes, as an orbit's point
-    count varies from frame to frame."""
+    fresh pages from the system and faulted them in: 6 ms of a 17 ms geometry pass. The
+    ``keep`` newest blocks are held (the pass cache makes it its versions + 2: an orbit keeps
+    that many passes of its geometry alive, one more is being built, and the block the cache
+    just freed must still be on offer; with fewer, no block was ever free when asked for);
+    a block is made with 1/8 spare bytes, as an orbit's point count varies per frame."""
 
-    def __init__(self, keep: int = 3):
+    def __init__(self, keep: int = 6):
         self.keep = keep
         self._held: list[np.ndarray] = []
         self._lock = threading.Lock()
@@ -63,5 +65,3 @@ class _Blocks:
                 del self._held[0]  # in use or not: no longer offered (freed with its pass)
             return block[:nbytes]
 
-
-BLOCKS = _Blocks()

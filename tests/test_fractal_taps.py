@@ -26,6 +26,7 @@ from texgraph.renderer import load_scene, render_scene
 
 F32 = np.float32
 NO_SLOTS = (np.zeros(0, F32), np.zeros(0, F32), np.zeros(0, np.uint8))
+NO_FP = ro(np.zeros(1, F32))  # no isotropic footprint
 
 
 def random_geometry(n, rng, spread=(-9.0, -2.0)):
@@ -188,3 +189,92 @@ def test_preview_node_is_the_rule_with_the_contexts_geometry():
     np.testing.assert_allclose(v, np.maximum(ref, 0.0), atol=3e-5)  # emission: [0, inf)
     point = noise.fbm3(np.asarray(ctx.p) * 8.0, octaves=8.0, precision="double")
     assert np.abs(ref - point).max() > 0.1  # the footprint really changed the octaves
+
+
+def _uniform_case(rng):
+    """A random bake-like call: one footprint for all samples (``uniform``), any length (so
+    partial blocks), mode, octave count, lacunarity, gain, period, seed and dimension."""
+    n = int(rng.integers(1, 1500))
+    mx3 = np.linalg.qr(rng.normal(size=(3, 3)))[0] * rng.uniform(0.5, 8.0)
+    s = 2.0 ** rng.uniform(-12.0, 2.0)
+    dw = np.array([s if rng.random() < 0.3 else 0.0], F32)
+    steps = [(rng.normal(size=2) * s).astype(F32),
+             (rng.normal(size=2) * s * rng.uniform()).astype(F32)]
+    if rng.random() < 0.2:  # no tangent-plane steps: the isotropic footprint dw, or none
+        steps = [np.zeros(2, F32), np.zeros(2, F32)]
+    geo = tuple(ro(a) for a in (dw, *steps, rng.normal(size=3).astype(F32),
+                                rng.normal(size=3).astype(F32))) + (float(rng.uniform(0.5, 4)),)
+    octaves = float(rng.choice([1.0, 3.5, 6.0, 9.7, 12.0]))
+    args = (octaves, float(rng.choice([2.0, 1.9, 2.5])), float(rng.choice([0.5, 0.6])),
+            float(rng.uniform(0.8, 1.2)), float(rng.uniform(1.0, 3.0)), int(rng.integers(0, 3)),
+            int(rng.choice([0, 0, 16])), np.float32)
+    w = np.array([rng.uniform(-3.0, 3.0)]) if rng.random() < 0.4 else None
+    return (n, rng.uniform(-50, 50, (n, 3)), np.hstack([mx3, rng.normal(size=(3, 1))]), geo,
+            ro(np.ascontiguousarray(mx3, F32).reshape(-1)), kn.tables(int(rng.integers(0, 3))),
+            args, w)
+
+
+def test_a_bakes_plan_gives_the_tap_kernels_values_bit_for_bit():
+    """``plan_uniform`` + ``fractal3/4`` (point sampling's kernel with per-octave weights) is
+    how a bake runs ``antialias: auto`` when no octave needs taps: it must give exactly what
+    ``fractal3t/4t`` gives for the same uniform footprint, with every kind of octave (all 1,
+    weighted, not computed) and partial blocks among the cases."""
+    rng = np.random.default_rng(17)
+    kinds_seen, planned, tapped = set(), 0, 0
+    for _ in range(60):
+        n, p, xf, geo, mx, tab, args, w = _uniform_case(rng)
+        ref = np.empty(n, F32)
+        if w is None:
+            kt.fractal3t(0, n, ro(p), ro(xf), geo, True, mx, tab, *args, ref, *NO_SLOTS)
+        else:
+            kt.fractal4t(0, n, ro(p), ro(w), ro(xf), geo, True, mx, tab, *args, ref, *NO_SLOTS)
+        kinds, weights = np.zeros(kn.MAX_OCTAVES, np.int64), np.ones(kn.MAX_OCTAVES, F32)
+        if not kt.plan_uniform(geo, mx, *args[:3], args[5], kinds, weights):
+            tapped += 1
+            continue
+        planned += 1
+        nmax = int(np.ceil(args[0]))
+        kinds_seen |= set(kinds[:nmax].tolist())
+        assert ((weights[:nmax] > 0) & (weights[:nmax] <= 1)).all()
+        got = np.empty(n, F32)
+        plan = (ro(kinds), ro(weights))
+        if w is None:
+            kn.fractal3(0, n, ro(p), ro(xf), NO_FP, tab, *args, got, *plan)
+        else:
+            kn.fractal4(0, n, ro(p), ro(w), ro(xf), NO_FP, tab, *args, got, *plan)
+        assert np.array_equal(got.view(np.int32), ref.view(np.int32)), (n, args, kinds[:nmax])
+    assert kinds_seen == {0, 1, 2} and planned >= 30 and tapped >= 5
+
+
+def test_a_bake_with_antialias_auto_routes_through_the_plan_unchanged(monkeypatch):
+    """An engine bake whose plan needs no taps gives the tap kernel's bake bit for bit."""
+    def graph(node, aa):
+        return texgraph.load({"texgraph": 1, "nodes": {"n": {"type": node, "params": {
+            "octaves": 7.5, "scale": 6.0, "antialias": aa}}}, "outputs": {"height": "n"}})
+
+    plan, said = kt.plan_uniform, []
+    for node in ("fbm", "turbulence", "ridged"):
+        with monkeypatch.context() as mp:
+            mp.setattr(kt, "plan_uniform", lambda *a: said.append(plan(*a)) or said[-1])
+            planned = texgraph.bake(graph(node, "auto"), 200, 150, engine=Engine())["height"]
+        assert said == [True]
+        said.clear()
+        with monkeypatch.context() as mp:
+            mp.setattr(kt, "plan_uniform", lambda *a: False)
+            taps = texgraph.bake(graph(node, "auto"), 200, 150, engine=Engine())["height"]
+        assert np.array_equal(planned, taps), node
+        off = texgraph.bake(graph(node, "off"), 200, 150, engine=Engine())["height"]
+        assert np.abs(planned - off).max() > 1e-3  # the footprint weights did apply
+
+
+@pytest.mark.parametrize("mode", [kn.TURBULENCE, kn.RIDGED])
+def test_a_footprint_beyond_every_octave_gives_the_means(mode):
+    """Where no sample of a block keeps any octave (a surface many noise cells per pixel
+    away), every octave is its mean: finite, the same for all samples, and for turbulence
+    the amplitude-weighted sum of E|n|."""
+    n, p, mx, fields, xf = case(3, 2 * kn.BLOCK + 5, 30.0)
+    far = [a * 1e4 for a in fields[:2]] + fields[2:]
+    got = run_taps(p, xf, mx, far, mode, 6.0)
+    assert np.isfinite(got).all() and np.ptp(got) == 0.0
+    if mode == kn.TURBULENCE:
+        assert got[0] == pytest.approx(kn.ABS_MEAN3 * sum(0.5 ** o for o in range(6)), rel=1e-6)

@@ -74,6 +74,7 @@ from numpy.typing import ArrayLike
 from texgraph.kernels import cells as _cells
 from texgraph.kernels import gradient_noise as _k
 from texgraph.kernels.lowlevel import readonly as _ro
+from texgraph.kernels.noise_tables import tables as _tables
 from texgraph.kernels.octave_fade import FBM, RIDGED, TURBULENCE
 from texgraph.kernels.parallel import run
 
@@ -166,7 +167,7 @@ def _fractal(args: tuple[ArrayLike | None, ...], dims: int, mode: int, octaves: 
     n = p.shape[0]
     fw = _footprint(footprint, shape, n)
     out = np.empty(n, dtype)
-    tab = _k.tables(_int(seed, "seed"))
+    tab = _tables(_int(seed, "seed"))
     per = _int(period, "period")
     common = (_ro(fw), tab, octaves, lacunarity, float(gain), float(offset), float(feedback),
               mode, per, dtype, out)

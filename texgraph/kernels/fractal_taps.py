@@ -5,12 +5,21 @@ shifts, amplitudes, period and modes) with the footprint given as the pixel's tw
 steps instead of one isotropic width, and octave_fade's tap rule (its section Taps): per block
 of ``BLOCK`` samples, the octaves some sample keeps are computed, each at the 1, 2 or 4 taps
 ``octave_fade.allocate`` gives it out of the evaluations the dropped octaves free, less
-``RESERVE`` (what the footprint geometry, the weights and the chains cost, in evaluations:
-measured so that the band-limited sum costs no more than point sampling's ceil(octaves)
-evaluations per sample); its taps' mean is weighted per sample by ``octave_fade.tap_weight``
-and the rest of it replaced by its mean. Samples without a footprint come out as the
-point-sampled sum (all their taps coincide, their weights are 1), though not bit for bit:
-antialias off calls fractal3.
+``RESERVE`` (evaluations per sample kept back for the footprint geometry, the weights and the
+chains), so a block computes at most ceil(octaves) - RESERVE evaluations per sample where
+point sampling computes ceil(octaves); its taps' mean is weighted per sample by
+``octave_fade.tap_weight`` and the rest of it replaced by its mean. Samples without a
+footprint come out as the point-sampled sum (all their taps coincide, their weights are 1),
+though not bit for bit: antialias off calls fractal3. Cost, measured (1 thread, kernel only,
+fbm 10 octaves on bench/accuracy.py's receding plane at 512 x 384): 1.5x point sampling's,
+of which about 0.3 is this kernel's own per-evaluation overhead against ``fractal`` (the
+same 10 octaves, no taps and no weights: 1.3x) -- RESERVE does not cover it yet.
+
+Bakes: a footprint that is one sample's for all (``uniform``) gives every block the same
+octaves, taps and weights. ``plan_uniform`` works them out once; where no octave needs taps
+(a bake at its own resolution keeps every octave it can resolve) the nodes run
+``gradient_noise.fractal`` with those per-octave weights instead: the same values, bit for
+bit, at point sampling's cost.
 
 Chains: ridged's feedback is not linear, so once an octave is evaluated at 2 taps the sum runs
 as 2 chains (one per half of the pixel along L), at 4 taps as 4 (one per cell), each fed by
@@ -31,18 +40,19 @@ from texgraph.kernels import octave_fade as of
 from texgraph.kernels.gradient_noise import (
     BLOCK,
     MAX_OCTAVES,
+    VEC,
     _means,
     _scratch,
     load_points,
     octave_noise,
+    vector_end,
 )
 from texgraph.kernels.lowlevel import INLINE, stack_array
-from texgraph.kernels.octave_fade import _FM, FBM, RIDGED, TURBULENCE
+from texgraph.kernels.octave_fade import _FM, FBM, RIDGED
 
 RESERVE = 1  # evaluations per sample a block keeps back for the taps' own work (see above)
 _SLOTS = 4 * BLOCK  # 4 values per sample: the chains (stack array sizes must be literals)
 _GAINS = 2 * MAX_OCTAVES
-_VEC = 64  # samples: a multiple of every vector loop's width (LLVM's, times its unroll)
 
 
 @njit(**INLINE)
@@ -106,46 +116,65 @@ def _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F):
 
 @njit(nogil=True, fastmath=_FM, error_model="numpy")
 def _axes(b0, m, uniform, mx, geo, ax, F):
-    """Sample j's noise-space axes L, S (``octave_fade.footprint_axes``) into ax[0..5][j]."""
+    """Sample j's noise-space axes L, S (``octave_fade.footprint_axes``) into ax[0..5][j].
+    The index is the loop's own and the components are stored by name: with a selected
+    index (``0 if uniform else j``) and a loop over the tuple's items it took 7.4 ns a
+    sample instead of 2.7 (a receding plane's 104k samples)."""
     fields = of.block_fields(geo, b0, m, uniform)
-    for j in range(m):
-        r = of.footprint_axes(0 if uniform else j, mx, fields)
-        for k in range(6):
-            ax[k][j] = F(r[k])
-
-
-@njit(**INLINE, fastmath=_FM)
-def _signal(mode, m, off, n):
-    """What the mode sums of a noise value, in place: n, |n| or (offset - |n|)**2."""
-    if mode == TURBULENCE:
+    if uniform:
+        r = of.footprint_axes(np.int64(0), mx, fields)
         for j in range(m):
-            n[j] = abs(n[j])
-    elif mode == RIDGED:
-        for j in range(m):
-            n[j] = (off - abs(n[j])) * (off - abs(n[j]))
-
-
-@njit(**INLINE, fastmath=_FM)
-def _add(acc, prev, x, wt, m, kind, mean, amp, fed, fb, ridged, F):
-    """acc += amp g for one chain, g = x weighted by wt towards mean (kind 0: x, 1: by wt,
-    2: mean); ridged: g times the feedback clamp(prev fb, 0, 1) when ``fed``, and prev = g.
-    The loop-invariant choices stay outside the loops, so each loop vectorises."""
-    if kind == 0 and not ridged:
-        for j in range(m):
-            acc[j] += amp * x[j]
-        return
-    if kind != 1:
-        for j in range(m):
-            wt[j] = F(1.0) if kind == 0 else F(0.0)
-    if ridged:
-        for j in range(m):
-            g = wt[j] * x[j] + (F(1.0) - wt[j]) * mean
-            g *= min(max(prev[j] * fb, F(0.0)), F(1.0)) if fed else F(1.0)
-            prev[j] = g
-            acc[j] += amp * g
+            ax[0][j], ax[1][j], ax[2][j] = F(r[0]), F(r[1]), F(r[2])
+            ax[3][j], ax[4][j], ax[5][j] = F(r[3]), F(r[4]), F(r[5])
     else:
         for j in range(m):
-            acc[j] += amp * (wt[j] * x[j] + (F(1.0) - wt[j]) * mean)
+            r = of.footprint_axes(j, mx, fields)
+            ax[0][j], ax[1][j], ax[2][j] = F(r[0]), F(r[1]), F(r[2])
+            ax[3][j], ax[4][j], ax[5][j] = F(r[3]), F(r[4]), F(r[5])
+
+
+@njit(**INLINE)
+def _plan(b0, m, uniform, mx, geo, la, c, log_lac, nmax, octaves, gain, mode, kk, gains, F):
+    """Block [b0, b0 + m)'s octaves: (how many are computed, its largest a**2, its finest tap
+    pattern), the taps of each into kk and the footprint geometry into la (``_geometry``)."""
+    ncomp, amax2, lam, lbm, has = _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F)
+    ncomp = min(ncomp, nmax)
+    for o in range(ncomp):
+        kk[o] = 1
+    if has and ncomp > 0 and nmax - ncomp > RESERVE:
+        return ncomp, amax2, of.allocate(kk, gains, ncomp, nmax - ncomp - RESERVE, lam, lbm,
+                                         log_lac, gain, octaves, mode)
+    return ncomp, amax2, of.SINGLE
+
+
+@njit(cache=True, nogil=True, fastmath=_FM)
+def plan_uniform(geo, mx, octaves, lac, gain, mode, kinds, weights):
+    """For a footprint that is one sample's for all (``uniform``: a bake), whether
+    ``fractal_taps`` computes every block at one tap per octave (pattern SINGLE, so no
+    chains); then, for float32, each octave's kind (``octave_fade.octave_kind``) into kinds
+    (MAX_OCTAVES,) int64 and its weight into weights (MAX_OCTAVES,) float32: what
+    ``gradient_noise.fractal`` needs to give fractal_taps' values (without slots), bit for
+    bit, at point sampling's cost, with no per-block geometry or weights."""
+    F = np.float32
+    la = (stack_array(VEC, F), stack_array(VEC, F), stack_array(VEC, F))
+    kk, gains = stack_array(MAX_OCTAVES, np.int64), stack_array(_GAINS, np.float64)
+    octaves = min(max(octaves, 0.0), float(MAX_OCTAVES))
+    nmax = int(np.ceil(octaves))
+    log_lac = max(math.log2(lac), 1e-9)
+    c = of.W_C[mode]
+    lo, one = np.int64(0), np.int64(1)  # not literals: the types fractal_taps compiles for
+    ncomp, amax2, pattern = _plan(lo, one, one > lo, mx, geo, la, c, log_lac, nmax, octaves,
+                                  gain, mode, kk, gains, F)
+    if pattern != of.SINGLE:
+        return False
+    f = 1.0
+    for o in range(nmax):
+        kinds[o] = of.octave_kind(o, ncomp, c, amax2, f)
+        f2 = F(f * f)  # one tap: its cell is the whole pixel (na = nb = 1)
+        weights[o] = of.tap_weight(la[0][0] * f2, la[1][0] * f2, la[2][0] * f2, F) \
+            if kinds[o] == 1 else F(1.0)
+        f *= lac
+    return True
 
 
 @njit(nogil=True, fastmath=_FM)
@@ -169,7 +198,7 @@ def _tap_octave(bx, by, bz, bw, ax, m, f, o, per, tab, pat, mode, off, ns, n, gs
                 tz[j] = bz[j] + (fu * ax[2][j] + fv * ax[5][j])
         octave_noise(tx if ntap > 1 else bx, ty if ntap > 1 else by, tz if ntap > 1 else bz,
                      bw, m, f, o, per, tab, sc, F, n, four)
-        _signal(mode, m, off, n)
+        of.signal(mode, m, off, n)
         if ntap == 1:
             return
         if ns > 1:  # 2 chains: tap t; 4 chains: tap t of 4, or taps 2t, 2t + 1 of a pair
@@ -238,37 +267,27 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
     for b0 in range(lo, hi, BLOCK):
         m = min(BLOCK, hi - b0)
         load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four)
-        ncomp, amax2, lam, lbm, has = _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F)
-        # the octave loops run over whole vectors (zeros past m): a short last block would
-        # otherwise take other code paths (an epilogue loop), whose roundings differ, so a
-        # sample's bits would depend on where its block ends (region bakes must not)
-        mm = min(BLOCK, -(-m // _VEC) * _VEC)
+        ncomp, amax2, pattern = _plan(b0, m, uniform, mx, geo, la, c, log_lac, nmax,
+                                      octaves, gain, mode, kk, gains, F)
+        mm = vector_end(m)
         for j in range(m, mm):
             bx[j], by[j], bz[j], bw[j] = 0.0, 0.0, 0.0, 0.0
             la[0][j], la[1][j], la[2][j] = F(0.0), F(0.0), F(0.0)
-        ncomp = min(ncomp, nmax)
-        pattern = of.SINGLE
-        for o in range(ncomp):
-            kk[o] = 1
-        if has and ncomp > 0 and nmax - ncomp > RESERVE:
-            pattern = of.allocate(kk, gains, ncomp, nmax - ncomp - RESERVE, lam, lbm,
-                                  log_lac, gain, octaves, mode)
-            if pattern != of.SINGLE:
-                _axes(b0, m, uniform, mx, geo, ax, F)
-                for k in range(6):
-                    for j in range(m, mm):
-                        ax[k][j] = F(0.0)
+        if pattern != of.SINGLE:
+            _axes(b0, m, uniform, mx, geo, ax, F)
+            for k in range(6):
+                for j in range(m, mm):
+                    ax[k][j] = F(0.0)
         for j in range(mm):
             acc[j] = F(0.0)
             prev[j] = F(1.0)
             sp[j] = F(0.0)
+            n[j] = F(0.0)  # read (times a zero weight) while no octave has been computed
         ns = 1  # chains so far
         f, amp = 1.0, 1.0
         for o in range(nmax):
             ampo = F(amp * min(1.0, octaves - o))
-            # the block's weights: 0 all 1 (W_C (f a)**2 (1 + b**2 / a**2) < W_ONE for every
-            # sample, see tap_weight), 1 per sample, 2 all 0 (octave not computed)
-            kind = 2 if o >= ncomp else 0 if 2.0 * c * amax2 * f * f < of.W_ONE else 1
+            kind = of.octave_kind(o, ncomp, c, amax2, f)
             ntap = 1
             if o < ncomp:
                 per = max(1, int(round(period * f))) if period > 0 else 0
@@ -295,10 +314,11 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
             if ns > 1 and (ridged or ntap > 1):
                 for ch in range(ns):
                     k = ch * BLOCK
-                    _add(a4[k:k + BLOCK], p4[k:k + BLOCK], gs[k:k + BLOCK] if ntap > 1 else n,
-                         wt, mm, kind, mean, ampo, o > 0, fb, ridged, F)
+                    of.add_octave(a4[k:k + BLOCK], p4[k:k + BLOCK],
+                                  gs[k:k + BLOCK] if ntap > 1 else n, wt, mm, kind, mean, ampo,
+                                  o > 0, fb, ridged, F)
             elif mode != FBM or kind != 2:
-                _add(acc, prev, n, wt, mm, kind, mean, ampo, o > 0, fb, ridged, F)
+                of.add_octave(acc, prev, n, wt, mm, kind, mean, ampo, o > 0, fb, ridged, F)
             if slots.shape[0] > 0 and kind != 0:
                 for j in range(mm):
                     sp[j] += ampo * ampo * (F(1.0) - (wt[j] * wt[j] if kind == 1 else F(0.0)))

@@ -1,15 +1,7 @@
 """Gradient-noise kernels: Ken Perlin's improved noise (3-D), a 4-D extension of it, and the
 fractal sums built on them (fBm, turbulence, ridged multifractal).
 
-Tables
-------
-``tables(seed)`` -> (1028,) uint8: four 256-byte tables at T_PERM, T_CODE3, T_CODE4, T_SLICE
-and 4 bytes of padding (``lowlevel.blut``'s gathers read past an entry). The tables: the
-permutation p (Perlin's ``p[]``; his doubled 512-entry array is p indexed mod 256); the
-gradient code of ``p[i] & 15``; the 4-D gradient code of ``q[i]`` (q = the inverse
-permutation); the 4-D slice keys ``T[W] = (p[W] - p[0]) & 255``. Seed 0 is Ken Perlin's
-reference permutation (ImprovedNoise, 2002); any other seed is numpy's
-``Generator(PCG64(seed)).permutation(256)``.
+Tables: ``noise_tables`` (Ken Perlin's permutation for seed 0, the gradient codes).
 
 Hashing and gradients
 ---------------------
@@ -53,24 +45,34 @@ of every kernel measured 59.3 -> 32.8 s and 72.7 -> 45.8 s in two interleaved ro
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 from numba import njit
 
-from texgraph.kernels.lowlevel import INLINE, LANES, blut, gfield8, stack_array
+from texgraph.kernels.lowlevel import INLINE, LANES, blut, gfield8, readonly, stack_array
+from texgraph.kernels.noise_tables import (  # noqa: F401  (re-exported: kn.tables ...)
+    KEN_PERM,
+    T_CODE3,
+    T_CODE4,
+    T_PERM,
+    T_SLICE,
+    tables,
+)
 from texgraph.kernels.octave_fade import (  # noqa: F401  (the modes: kn.FBM ...)
     _FM,
     FBM,
     RIDGED,
     TURBULENCE,
+    add_octave,
     combine,
     prepare,
+    signal,
 )
 
 BLOCK = 256
 MAX_OCTAVES = 16
+VEC = 64  # samples: a multiple of every vector loop's width (LLVM's, times its unroll)
 # E|n| and E[n^2] over uniformly random points (measured, 2**22 samples for each of seeds
 # 0..3, spread +-1%): what a band-limited octave fades to in turbulence and ridged sums.
 ABS_MEAN3, SQ_MEAN3 = 0.2186, 0.0719
@@ -78,73 +80,10 @@ ABS_MEAN4, SQ_MEAN4 = 0.2373, 0.0856
 _VLIM = 1e280  # inputs are clamped here so that coordinate * frequency stays finite
 _ILIM = 2.0**62  # lattice indices are clamped here before the integer conversion
 
-KEN_PERM = (
-    151, 160, 137, 91, 90, 15, 131, 13, 201, 95, 96, 53, 194, 233, 7, 225, 140, 36, 103, 30, 69,
-    142, 8, 99, 37, 240, 21, 10, 23, 190, 6, 148, 247, 120, 234, 75, 0, 26, 197, 62, 94, 252, 219,
-    203, 117, 35, 11, 32, 57, 177, 33, 88, 237, 149, 56, 87, 174, 20, 125, 136, 171, 168, 68, 175,
-    74, 165, 71, 134, 139, 48, 27, 166, 77, 146, 158, 231, 83, 111, 229, 122, 60, 211, 133, 230,
-    220, 105, 92, 41, 55, 46, 245, 40, 244, 102, 143, 54, 65, 25, 63, 161, 1, 216, 80, 73, 209, 76,
-    132, 187, 208, 89, 18, 169, 200, 196, 135, 130, 116, 188, 159, 86, 164, 100, 109, 198, 173,
-    186, 3, 64, 52, 217, 226, 250, 124, 123, 5, 202, 38, 147, 118, 126, 255, 82, 85, 212, 207, 206,
-    59, 227, 47, 16, 58, 17, 182, 189, 28, 42, 223, 183, 170, 213, 119, 248, 152, 2, 44, 154, 163,
-    70, 221, 153, 101, 155, 167, 43, 172, 9, 129, 22, 39, 253, 19, 98, 108, 110, 79, 113, 224, 232,
-    178, 185, 112, 104, 218, 246, 97, 228, 251, 34, 242, 193, 238, 210, 144, 12, 191, 179, 162,
-    241, 81, 51, 145, 235, 249, 14, 239, 107, 49, 192, 214, 31, 181, 199, 106, 157, 184, 84, 204,
-    176, 115, 121, 50, 45, 127, 4, 150, 254, 138, 236, 205, 93, 222, 114, 67, 29, 24, 72, 243, 141,
-    128, 195, 78, 66, 215, 61, 156, 180)
-
 # Octave i samples noise(p * lacunarity**i + i * _STEP): the fractional shifts keep the lattice
 # zeros of different octaves apart (octave 0 is unshifted; w is never shifted, see above).
 _STEP = np.array([0.6180339887498949, 0.4142135623730950, 0.7320508075688772])
 OCTAVE_SHIFT = tuple(float(v) for v in _STEP)  # public: the documented per-octave shift
-
-
-def _pack(v: int, k: int) -> int:
-    """v in {-1, 0, 1} as the 2-bit two's-complement field k (bits 7 - 2k and 6 - 2k)."""
-    return (int(v) & 3) << (6 - 2 * k)
-
-
-def _gradient_codes() -> np.ndarray:
-    """Perlin's reference ``grad(h, x, y, z)`` for h = 0..15 as packed (gx, gy, gz) fields."""
-    codes = []
-    for h in range(16):
-        e = np.eye(3, dtype=np.int64)
-        u = e[0] if h < 8 else e[1]
-        v = e[1] if h < 4 else (e[0] if h in (12, 14) else e[2])
-        g = (-u if h & 1 else u) + (-v if h & 2 else v)
-        codes.append(_pack(g[0], 0) | _pack(g[1], 1) | _pack(g[2], 2))
-    return np.array(codes, np.int64)
-
-
-_CODES = _gradient_codes()
-T_PERM, T_CODE3, T_CODE4, T_SLICE = 0, 256, 512, 768  # byte offsets of the four tables
-
-
-@functools.lru_cache(maxsize=64)
-def _tables(seed: int) -> np.ndarray:
-    if seed == 0:
-        perm = np.array(KEN_PERM, np.int64)
-    else:
-        perm = np.random.Generator(np.random.PCG64(seed)).permutation(256)
-    inv = np.empty(256, np.int64)
-    inv[perm] = np.arange(256)
-    tab = np.zeros(1024 + 4, np.int64)  # 4 bytes of padding: lowlevel.blut's gathers
-    tab[T_PERM:T_PERM + 256] = perm
-    tab[T_CODE3:T_CODE3 + 256] = _CODES[perm & 15]
-    tab[T_CODE4:T_CODE4 + 256] = _CODES[inv & 15] | np.where(inv & 16, _pack(-1, 3),
-                                                             _pack(1, 3))
-    tab[T_SLICE:T_SLICE + 256] = (perm - perm[0]) & 255
-    tab = tab.astype(np.uint8)
-    tab.flags.writeable = False
-    return tab
-
-
-def tables(seed: int) -> np.ndarray:
-    """The (1028,) uint8 hash tables of ``seed`` (0 <= seed < 2**63), cached, read-only."""
-    seed = int(seed)
-    if seed < 0:
-        raise ValueError(f"seed must be >= 0, got {seed}")
-    return _tables(seed)
 
 
 @njit(**INLINE, fastmath=_FM)
@@ -173,6 +112,16 @@ def load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four):
     if four:
         for j in range(m):
             bw[j] = clean(w[(b0 + j) * ws])
+
+
+@njit(**INLINE)
+def vector_end(m):
+    """Where a block of m samples' octave loops end: m rounded up to whole vectors (the
+    caller zeroes the inputs past m). A short last block would otherwise take other code
+    paths (an epilogue loop), whose roundings differ, so a sample's bits would depend on
+    where its block ends (region bakes must not)."""
+    return min(BLOCK, -(-m // VEC) * VEC)
+
 
 @njit(**INLINE, fastmath=_FM)
 def split(v, m, f, o, per, i0, i1, fr, F):
@@ -345,7 +294,7 @@ def _means(offset, four):
 
 @njit(cache=True, nogil=True, fastmath=_FM)
 def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
-            out, four):
+            out, four, kinds, weights):
     """Fractal sum of 3-D (``four`` False; w is not read) or 4-D noise over rows [lo, hi) of
     p (N, >= 3) float64 into out (N,) F. ``fractal3`` / ``fractal4`` call it.
 
@@ -356,6 +305,11 @@ def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mod
     TURBULENCE or RIDGED. One kernel for both: ``four`` is a run-time flag tested once per
     block and octave, outside the loops over samples, and a kernel compiled once instead of
     per dimension saves seconds of cold compilation.
+
+    kinds (MAX_OCTAVES,) int64 and weights (MAX_OCTAVES,) float32, or both (0,): per-octave
+    weights instead of fw's fade (``fractal_taps.plan_uniform``: a bake's ``antialias: auto``),
+    applied with fractal_taps' arithmetic (``octave_fade.signal``, ``add_octave``) over whole
+    vectors (``vector_end``), so the values are fractal_taps', bit for bit.
     """
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
@@ -370,12 +324,22 @@ def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mod
     a_mean, r_mean = _means(offset, four)
     mean_abs, mean_r = F(a_mean), F(r_mean)
     off, fb = F(offset), F(feedback)
+    planned = kinds.shape[0] > 0
+    mean = F(0.0) if mode == FBM else mean_abs if mode == TURBULENCE else mean_r
     for b0 in range(lo, hi, BLOCK):
         m = min(BLOCK, hi - b0)
         load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four)
-        low, top = prepare(fw, b0, m, inv_log_lac, na, F)
-        ncomp = min(nmax, int(np.ceil(top)))
-        for j in range(m):
+        mm = m
+        if planned:
+            ncomp, mm = 0, vector_end(m)
+            for o in range(nmax):
+                ncomp += 1 if kinds[o] != 2 else 0
+            for j in range(m, mm):
+                bx[j], by[j], bz[j], bw[j] = 0.0, 0.0, 0.0, 0.0
+        else:
+            low, top = prepare(fw, b0, m, inv_log_lac, na, F)
+            ncomp = min(nmax, int(np.ceil(top)))
+        for j in range(mm):
             acc[j] = F(0.0)
             prev[j] = F(1.0)
             n[j] = F(0.0)  # read (times a zero fade) for octaves past the footprint limit
@@ -383,26 +347,39 @@ def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mod
         for o in range(nmax):
             if o < ncomp:
                 per = max(1, int(round(period * f))) if period > 0 else 0
-                octave_noise(bx, by, bz, bw, m, f, o, per, tab, sc, F, n, four)
-            combine(mode, m, o, ncomp, low, n, F(amp * min(1.0, octaves - o)), na, aa, acc,
-                    prev, off, fb, mean_abs, mean_r, F)
+                octave_noise(bx, by, bz, bw, mm, f, o, per, tab, sc, F, n, four)
+            if not planned:
+                combine(mode, m, o, ncomp, low, n, F(amp * min(1.0, octaves - o)), na, aa,
+                        acc, prev, off, fb, mean_abs, mean_r, F)
+            elif mode != FBM or kinds[o] != 2:
+                if o < ncomp:
+                    signal(mode, mm, off, n)
+                if kinds[o] == 1:
+                    for j in range(mm):
+                        aa[j] = F(weights[o])
+                add_octave(acc, prev, n, aa, mm, kinds[o], mean,
+                           F(amp * min(1.0, octaves - o)), o > 0, fb, mode == RIDGED, F)
             f *= lac
             amp *= gain
         for j in range(m):
             out[b0 + j] = acc[j]
 
 
-def fractal3(lo, hi, p, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F, out):
+_UNPLANNED = (readonly(np.zeros(0, np.int64)), readonly(np.zeros(0, np.float32)))
+
+
+def fractal3(lo, hi, p, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F, out,
+             kinds=_UNPLANNED[0], weights=_UNPLANNED[1]):
     """``fractal`` in 3-D (a kernel for ``parallel.run``)."""
     fractal(lo, hi, p, xf[0], xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period,
-            F, out, False)  # xf[0] stands in for the unread w
+            F, out, False, kinds, weights)  # xf[0] stands in for the unread w
 
 
 def fractal4(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
-             out):
+             out, kinds=_UNPLANNED[0], weights=_UNPLANNED[1]):
     """``fractal`` in 4-D: w (N,) or (1,) float64 is the fourth coordinate (time * speed),
     scaled by each octave's frequency but never shifted. w = 0 reproduces fractal3 where no
     octave is faded (no footprint, or fbm, whose faded octaves add 0): turbulence and ridged
     fade octaves to the 4-D means ABS_MEAN4 / SQ_MEAN4 instead of the 3-D ones."""
     fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
-            out, True)
+            out, True, kinds, weights)

@@ -285,6 +285,49 @@ def tap_weight(xa2, u2, v2, F):
     return F(1.0) if u2 + v2 < F(W_ONE) else w
 
 
+@njit(**INLINE, fastmath=_FM)
+def octave_kind(o, ncomp, c, amax2, f):
+    """How a block weights octave o (lattice frequency f): 0 all 1 (W_C (f a)**2 (1 + b**2 /
+    a**2) < W_ONE for every sample, see ``tap_weight``; amax2: the block's largest a**2,
+    c: W_C), 1 per sample, 2 all 0 (from ncomp on: not computed)."""
+    return 2 if o >= ncomp else 0 if 2.0 * c * amax2 * f * f < W_ONE else 1
+
+
+@njit(**INLINE, fastmath=_FM)
+def signal(mode, m, off, n):
+    """What the mode sums of a noise value, in place: n, |n| or (offset - |n|)**2."""
+    if mode == TURBULENCE:
+        for j in range(m):
+            n[j] = abs(n[j])
+    elif mode == RIDGED:
+        for j in range(m):
+            n[j] = (off - abs(n[j])) * (off - abs(n[j]))
+
+
+@njit(**INLINE, fastmath=_FM)
+def add_octave(acc, prev, x, wt, m, kind, mean, amp, fed, fb, ridged, F):
+    """acc += amp g for one chain, g = x weighted by wt towards mean (kind, ``octave_kind``:
+    0 x, 1 by wt, 2 mean); ridged: g times the feedback clamp(prev fb, 0, 1) when ``fed``,
+    and prev = g. The loop-invariant choices stay outside the loops, so each loop
+    vectorises."""
+    if kind == 0 and not ridged:
+        for j in range(m):
+            acc[j] += amp * x[j]
+        return
+    if kind != 1:
+        for j in range(m):
+            wt[j] = F(1.0) if kind == 0 else F(0.0)
+    if ridged:
+        for j in range(m):
+            g = wt[j] * x[j] + (F(1.0) - wt[j]) * mean
+            g *= min(max(prev[j] * fb, F(0.0)), F(1.0)) if fed else F(1.0)
+            prev[j] = g
+            acc[j] += amp * g
+    else:
+        for j in range(m):
+            acc[j] += amp * (wt[j] * x[j] + (F(1.0) - wt[j]) * mean)
+
+
 @njit(**INLINE, fastmath=_FM, error_model="numpy")
 def _err(mode, ls):
     """err_model at log2 s = ls, interpolated from _ETAB (0 below its range)."""

@@ -125,15 +125,23 @@ def fractal(ctx, p, xf, fw, params, mode, octaves, lacunarity=2.0, gain=0.5, off
     isotropic footprint (``footprint``: texgraph.noise's rule) or a ``Taps``
     (``tap_footprint``: the octaves band-limited by footprint taps, kernels/fractal_taps.py,
     the screen-axis steps of ctx through xf's linear part). ``slots``: (slots (N * 4,),
-    spread (N,), codes (N,)) for fractal_taps to fill (marble)."""
+    spread (N,), codes (N,)) for fractal_taps to fill (marble). A uniform ``Taps`` (a bake)
+    whose plan needs no taps runs as point sampling with fractal_taps' per-octave weights:
+    the same values at point sampling's cost."""
     n = p.shape[0]
     out = np.empty(n, F32)
     tab = kn.tables(params["seed"])
     args = (float(octaves), float(lacunarity), float(gain), float(offset), float(feedback),
             int(mode), int(period), np.float32, out)
     w = np.array([ctx.time * params["speed"]], np.float64) if animated(params) else None
+    plan = ()  # a bake's per-octave weights (fractal_taps.plan_uniform), when they do
     if isinstance(fw, Taps):
         mx = ro(np.ascontiguousarray(xf[:, :3], F32).reshape(-1))
+        if fw.uniform and slots is None:
+            kinds, weights = np.zeros(kn.MAX_OCTAVES, np.int64), np.ones(kn.MAX_OCTAVES, F32)
+            if kt.plan_uniform(fw.geo, mx, *args[:3], int(mode), kinds, weights):
+                fw, plan = NO_FOOTPRINT, (ro(kinds), ro(weights))
+    if isinstance(fw, Taps):
         extra = _NO_SLOTS if slots is None else slots
         if w is None:
             run(kt.fractal3t, n, ro(p), ro(xf), fw.geo, fw.uniform, mx, tab, *args, *extra)
@@ -141,9 +149,9 @@ def fractal(ctx, p, xf, fw, params, mode, octaves, lacunarity=2.0, gain=0.5, off
             run(kt.fractal4t, n, ro(p), ro(w), ro(xf), fw.geo, fw.uniform, mx, tab, *args,
                 *extra)
     elif w is None:
-        run(kn.fractal3, n, ro(p), ro(xf), ro(fw), tab, *args)
+        run(kn.fractal3, n, ro(p), ro(xf), ro(fw), tab, *args, *plan)
     else:
-        run(kn.fractal4, n, ro(p), ro(w), ro(xf), ro(fw), tab, *args)
+        run(kn.fractal4, n, ro(p), ro(w), ro(xf), ro(fw), tab, *args, *plan)
     return out
 
 

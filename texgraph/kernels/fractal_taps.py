@@ -41,11 +41,11 @@ from texgraph.kernels.gradient_noise import (
     BLOCK,
     MAX_OCTAVES,
     VEC,
-    _means,
     _scratch,
     load_points,
+    mode_mean,
     octave_noise,
-    vector_end,
+    pad_points,
 )
 from texgraph.kernels.lowlevel import INLINE, stack_array
 from texgraph.kernels.octave_fade import _FM, FBM, RIDGED
@@ -147,6 +147,20 @@ def _plan(b0, m, uniform, mx, geo, la, c, log_lac, nmax, octaves, gain, mode, kk
     return ncomp, amax2, of.SINGLE
 
 
+@njit(**INLINE, fastmath=_FM)
+def _cell_scales(f, na, nb, F):
+    """What turns sample j's la[0..2][j] into ``tap_weight``'s arguments at lattice frequency
+    f for taps on an na x nb split: f**2, f**2 / na**2, f**2 / nb**2 (as F)."""
+    return F(f * f), F(f * f / (na * na)), F(f * f / (nb * nb))
+
+
+@njit(**INLINE, fastmath=_FM)
+def _first_weight(la, scales, F):
+    """``tap_weight`` of sample 0 (a uniform footprint's, for every sample)."""
+    f2, ia, ib = scales
+    return of.tap_weight(la[0][0] * f2, la[1][0] * ia, la[2][0] * ib, F)
+
+
 @njit(cache=True, nogil=True, fastmath=_FM)
 def plan_uniform(geo, mx, octaves, lac, gain, mode, kinds, weights):
     """For a footprint that is one sample's for all (``uniform``: a bake), whether
@@ -170,8 +184,8 @@ def plan_uniform(geo, mx, octaves, lac, gain, mode, kinds, weights):
     f = 1.0
     for o in range(nmax):
         kinds[o] = of.octave_kind(o, ncomp, c, amax2, f)
-        f2 = F(f * f)  # one tap: its cell is the whole pixel (na = nb = 1)
-        weights[o] = of.tap_weight(la[0][0] * f2, la[1][0] * f2, la[2][0] * f2, F) \
+        # one tap: its cell is the whole pixel (na = nb = 1)
+        weights[o] = _first_weight(la, _cell_scales(f, one, one, F), F) \
             if kinds[o] == 1 else F(1.0)
         f *= lac
     return True
@@ -259,8 +273,7 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
     nmax = int(np.ceil(octaves))
     log_lac = max(math.log2(lac), 1e-9)
     ws = 1 if w.shape[0] > 1 else 0
-    a_mean, r_mean = _means(offset, four)
-    mean = F(0.0) if mode == FBM else F(a_mean) if mode != RIDGED else F(r_mean)
+    mean = mode_mean(mode, offset, four, F)
     c = of.W_C[mode]
     off, fb = F(offset), F(feedback)
     ridged, chained = mode == RIDGED, mode == RIDGED or slots.shape[0] > 0
@@ -269,9 +282,8 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
         load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four)
         ncomp, amax2, pattern = _plan(b0, m, uniform, mx, geo, la, c, log_lac, nmax,
                                       octaves, gain, mode, kk, gains, F)
-        mm = vector_end(m)
+        mm = pad_points(m, bx, by, bz, bw)
         for j in range(m, mm):
-            bx[j], by[j], bz[j], bw[j] = 0.0, 0.0, 0.0, 0.0
             la[0][j], la[1][j], la[2][j] = F(0.0), F(0.0), F(0.0)
         if pattern != of.SINGLE:
             _axes(b0, m, uniform, mx, geo, ax, F)
@@ -299,10 +311,10 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
                 _tap_octave(bx, by, bz, bw, ax, mm, f, o, per, tab, pat, mode, off,
                             ns if chained else 1, n, gs, F, four)
                 if kind == 1:
-                    f2, ia, ib = F(f * f), F(f * f / (na * na)), F(f * f / (nb * nb))
+                    f2, ia, ib = _cell_scales(f, na, nb, F)
                     if uniform:  # one weight, so no sample's bits depend on its place in
                         # the block (vector and scalar divisions may round apart)
-                        w0 = of.tap_weight(la[0][0] * f2, la[1][0] * ia, la[2][0] * ib, F)
+                        w0 = _first_weight(la, (f2, ia, ib), F)
                         for j in range(mm):
                             wt[j] = w0
                     else:

@@ -115,12 +115,15 @@ def load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four):
 
 
 @njit(**INLINE)
-def vector_end(m):
-    """Where a block of m samples' octave loops end: m rounded up to whole vectors (the
-    caller zeroes the inputs past m). A short last block would otherwise take other code
-    paths (an epilogue loop), whose roundings differ, so a sample's bits would depend on
-    where its block ends (region bakes must not)."""
-    return min(BLOCK, -(-m // VEC) * VEC)
+def pad_points(m, bx, by, bz, bw):
+    """Where a block of m samples' octave loops end, mm: m rounded up to whole vectors, with
+    the points past m zeroed. A short last block would otherwise take other code paths (an
+    epilogue loop), whose roundings differ, so a sample's bits would depend on where its
+    block ends (region bakes must not)."""
+    mm = min(BLOCK, -(-m // VEC) * VEC)
+    for j in range(m, mm):
+        bx[j], by[j], bz[j], bw[j] = 0.0, 0.0, 0.0, 0.0
+    return mm
 
 
 @njit(**INLINE, fastmath=_FM)
@@ -292,6 +295,14 @@ def _means(offset, four):
     return a_mean, offset * offset - 2.0 * offset * a_mean + s_mean
 
 
+@njit(**INLINE)
+def mode_mean(mode, offset, four, F):
+    """What a faded octave contributes to the mode's sum, as F: 0 (fbm), E|n| (turbulence),
+    E(offset - |n|)**2 (ridged)."""
+    a_mean, r_mean = _means(offset, four)
+    return F(0.0) if mode == FBM else F(a_mean) if mode == TURBULENCE else F(r_mean)
+
+
 @njit(cache=True, nogil=True, fastmath=_FM)
 def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mode, period, F,
             out, four, kinds, weights):
@@ -309,7 +320,7 @@ def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mod
     kinds (MAX_OCTAVES,) int64 and weights (MAX_OCTAVES,) float32, or both (0,): per-octave
     weights instead of fw's fade (``fractal_taps.plan_uniform``: a bake's ``antialias: auto``),
     applied with fractal_taps' arithmetic (``octave_fade.signal``, ``add_octave``) over whole
-    vectors (``vector_end``), so the values are fractal_taps', bit for bit.
+    vectors (``pad_points``), so the values are fractal_taps', bit for bit.
     """
     bx, by, bz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
@@ -325,18 +336,17 @@ def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mod
     mean_abs, mean_r = F(a_mean), F(r_mean)
     off, fb = F(offset), F(feedback)
     planned = kinds.shape[0] > 0
-    mean = F(0.0) if mode == FBM else mean_abs if mode == TURBULENCE else mean_r
+    mean = mode_mean(mode, offset, four, F)
+    nplan = 0  # the octaves the plan computes (those of kind 2 come last)
+    for o in range(nmax if planned else 0):
+        nplan += 1 if kinds[o] != 2 else 0
     for b0 in range(lo, hi, BLOCK):
         m = min(BLOCK, hi - b0)
         load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four)
-        mm = m
         if planned:
-            ncomp, mm = 0, vector_end(m)
-            for o in range(nmax):
-                ncomp += 1 if kinds[o] != 2 else 0
-            for j in range(m, mm):
-                bx[j], by[j], bz[j], bw[j] = 0.0, 0.0, 0.0, 0.0
+            ncomp, mm = nplan, pad_points(m, bx, by, bz, bw)
         else:
+            mm = m
             low, top = prepare(fw, b0, m, inv_log_lac, na, F)
             ncomp = min(nmax, int(np.ceil(top)))
         for j in range(mm):

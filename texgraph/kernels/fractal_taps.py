@@ -65,25 +65,32 @@ def _f32_of_bits(b):
 
 
 @njit(nogil=True, fastmath=_FM, error_model="numpy")
-def _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F):
-    """a**2, W_C a**2 and W_C b**2 of sample j into la[0..2][j] (``octave_fade.footprint_axes``).
+def _geometry(b0, m, uniform, mx, geo, la, ax, c, log_lac, F):
+    """a**2, W_C a**2 and W_C b**2 of sample j into la[0..2][j] and its noise-space axes L, S
+    into ax[0..5][j] (``octave_fade.footprint_axes``, once per sample: a second pass for the
+    axes of the blocks that use taps -- nearly all of a receding plane's -- cost 2.8 ns a
+    sample against this pass's 2.2).
     Returns (how many octaves some sample keeps (f a < 2**TAP_TOP; all of them without a
     footprint), the block's largest a**2, log2 of the RMS a and b over every 16th sample
     with a footprint -- the block's typical footprint -- and whether it has any). Straight
     loops and integer reductions only (float ones would not vectorise without
     reassociation; a**2 >= 0 orders as its float32 bits do). The axes themselves are
-    ``_axes``'s, only for blocks that use taps. Compiled apart (one call per block), which
-    keeps the octave loop small enough for LLVM to optimise steadily."""
+    Compiled apart (one call per block), which keeps the octave loop small enough for LLVM
+    to optimise steadily."""
     fields = of.block_fields(geo, b0, m, uniform)
     cf = F(c)
     if uniform:
         r = of.footprint_axes(np.int64(0), mx, fields)  # int64, as below: one signature
         for j in range(m):
             la[0][j], la[1][j], la[2][j] = F(r[6]), cf * F(r[6]), cf * F(r[7])
+            ax[0][j], ax[1][j], ax[2][j] = F(r[0]), F(r[1]), F(r[2])
+            ax[3][j], ax[4][j], ax[5][j] = F(r[3]), F(r[4]), F(r[5])
     else:
         for j in range(m):
             r = of.footprint_axes(j, mx, fields)
             la[0][j], la[1][j], la[2][j] = F(r[6]), cf * F(r[6]), cf * F(r[7])
+            ax[0][j], ax[1][j], ax[2][j] = F(r[0]), F(r[1]), F(r[2])
+            ax[3][j], ax[4][j], ax[5][j] = F(r[3]), F(r[4]), F(r[5])
     bits = la[0][:m].view(np.int32)
     low, high = np.int32(0x7F800000), np.int32(0)  # +inf's bits, 0
     for j in range(m):
@@ -114,30 +121,12 @@ def _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F):
     return ncomp, amax2, 0.5 * math.log2(sa / cnt), 0.5 * math.log2(sb / cnt), True
 
 
-@njit(nogil=True, fastmath=_FM, error_model="numpy")
-def _axes(b0, m, uniform, mx, geo, ax, F):
-    """Sample j's noise-space axes L, S (``octave_fade.footprint_axes``) into ax[0..5][j].
-    The index is the loop's own and the components are stored by name: with a selected
-    index (``0 if uniform else j``) and a loop over the tuple's items it took 7.4 ns a
-    sample instead of 2.7 (a receding plane's 104k samples)."""
-    fields = of.block_fields(geo, b0, m, uniform)
-    if uniform:
-        r = of.footprint_axes(np.int64(0), mx, fields)
-        for j in range(m):
-            ax[0][j], ax[1][j], ax[2][j] = F(r[0]), F(r[1]), F(r[2])
-            ax[3][j], ax[4][j], ax[5][j] = F(r[3]), F(r[4]), F(r[5])
-    else:
-        for j in range(m):
-            r = of.footprint_axes(j, mx, fields)
-            ax[0][j], ax[1][j], ax[2][j] = F(r[0]), F(r[1]), F(r[2])
-            ax[3][j], ax[4][j], ax[5][j] = F(r[3]), F(r[4]), F(r[5])
-
-
 @njit(**INLINE)
-def _plan(b0, m, uniform, mx, geo, la, c, log_lac, nmax, octaves, gain, mode, kk, gains, F):
+def _plan(b0, m, uniform, mx, geo, la, ax, c, log_lac, nmax, octaves, gain, mode, kk, gains,
+          F):
     """Block [b0, b0 + m)'s octaves: (how many are computed, its largest a**2, its finest tap
-    pattern), the taps of each into kk and the footprint geometry into la (``_geometry``)."""
-    ncomp, amax2, lam, lbm, has = _geometry(b0, m, uniform, mx, geo, la, c, log_lac, F)
+    pattern), the taps of each into kk and the footprint geometry into la, ax (``_geometry``)."""
+    ncomp, amax2, lam, lbm, has = _geometry(b0, m, uniform, mx, geo, la, ax, c, log_lac, F)
     ncomp = min(ncomp, nmax)
     for o in range(ncomp):
         kk[o] = 1
@@ -171,13 +160,15 @@ def plan_uniform(geo, mx, octaves, lac, gain, mode, kinds, weights):
     bit, at point sampling's cost, with no per-block geometry or weights."""
     F = np.float32
     la = (stack_array(VEC, F), stack_array(VEC, F), stack_array(VEC, F))
+    ax = (stack_array(VEC, F), stack_array(VEC, F), stack_array(VEC, F),
+          stack_array(VEC, F), stack_array(VEC, F), stack_array(VEC, F))
     kk, gains = stack_array(MAX_OCTAVES, np.int64), stack_array(_GAINS, np.float64)
     octaves = min(max(octaves, 0.0), float(MAX_OCTAVES))
     nmax = int(np.ceil(octaves))
     log_lac = max(math.log2(lac), 1e-9)
     c = of.W_C[mode]
     lo, one = np.int64(0), np.int64(1)  # not literals: the types fractal_taps compiles for
-    ncomp, amax2, pattern = _plan(lo, one, one > lo, mx, geo, la, c, log_lac, nmax, octaves,
+    ncomp, amax2, pattern = _plan(lo, one, one > lo, mx, geo, la, ax, c, log_lac, nmax, octaves,
                                   gain, mode, kk, gains, F)
     if pattern != of.SINGLE:
         return False
@@ -191,12 +182,13 @@ def plan_uniform(geo, mx, octaves, lac, gain, mode, kinds, weights):
     return True
 
 
-@njit(nogil=True, fastmath=_FM)
+@njit(inline="always", fastmath=_FM)  # numba-level: its stack arrays join the kernel's frame
 def _tap_octave(bx, by, bz, bw, ax, m, f, o, per, tab, pat, mode, off, ns, n, gs, F, four):
     """Octave o's signal at the taps of ``pat``: into n for one tap, else their mean into n
     or (ns > 1 chains) each tap's into the chains it feeds (chain c at gs[c BLOCK:]). The
-    kernels' only call site of the noise (compiled apart, once per kernel: a second inlined
-    site cost 20-40 % of the octave loop's speed here, and each costs seconds of compile)."""
+    kernel's only site of the noise (a second one cost 20-40 % of the octave loop's speed
+    here, and each costs seconds of compile). Inlined: compiled apart, its call (with the
+    scratch arrays set up again per block and octave) cost 6 % of the kernel."""
     sc = _scratch(F)
     tx, ty, tz = stack_array(BLOCK, np.float64), stack_array(BLOCK, np.float64), \
         stack_array(BLOCK, np.float64)
@@ -280,13 +272,12 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
     for b0 in range(lo, hi, BLOCK):
         m = min(BLOCK, hi - b0)
         load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four)
-        ncomp, amax2, pattern = _plan(b0, m, uniform, mx, geo, la, c, log_lac, nmax,
+        ncomp, amax2, pattern = _plan(b0, m, uniform, mx, geo, la, ax, c, log_lac, nmax,
                                       octaves, gain, mode, kk, gains, F)
         mm = pad_points(m, bx, by, bz, bw)
         for j in range(m, mm):
             la[0][j], la[1][j], la[2][j] = F(0.0), F(0.0), F(0.0)
         if pattern != of.SINGLE:
-            _axes(b0, m, uniform, mx, geo, ax, F)
             for k in range(6):
                 for j in range(m, mm):
                     ax[k][j] = F(0.0)

@@ -229,7 +229,7 @@ def test_a_bakes_plan_gives_the_tap_kernels_values_bit_for_bit():
         else:
             kt.fractal4t(0, n, ro(p), ro(w), ro(xf), geo, True, mx, tab, *args, ref, *NO_SLOTS)
         kinds, weights = np.zeros(kn.MAX_OCTAVES, np.int64), np.ones(kn.MAX_OCTAVES, F32)
-        if not kt.plan_uniform(geo, mx, *args[:3], args[5], kinds, weights):
+        if not kt.plan_uniform(geo, mx, *args[:3], args[5], kinds, weights, np.zeros(1, F32)):
             tapped += 1
             continue
         planned += 1
@@ -253,7 +253,7 @@ def test_a_bake_with_antialias_auto_routes_through_the_plan_unchanged(monkeypatc
             "octaves": 7.5, "scale": 6.0, "antialias": aa}}}, "outputs": {"height": "n"}})
 
     plan, said = kt.plan_uniform, []
-    for node in ("fbm", "turbulence", "ridged"):
+    for node in ("fbm", "turbulence", "ridged", "marble"):  # marble: its slots and spread
         with monkeypatch.context() as mp:
             mp.setattr(kt, "plan_uniform", lambda *a: said.append(plan(*a)) or said[-1])
             planned = texgraph.bake(graph(node, "auto"), 200, 150, engine=Engine())["height"]

@@ -150,14 +150,23 @@ def _first_weight(la, scales, F):
     return of.tap_weight(la[0][0] * f2, la[1][0] * ia, la[2][0] * ib, F)
 
 
+@njit(**INLINE, fastmath=_FM)
+def _spread_term(ampo, w, kind, F):
+    """What an octave of amplitude ampo and weight w (kind 1; kind 2: none kept) adds to
+    marble's phase spread: the share of its variance its taps leave out, ampo**2 (1 - w**2)."""
+    return ampo * ampo * (F(1.0) - (w * w if kind == 1 else F(0.0)))
+
+
 @njit(cache=True, nogil=True, fastmath=_FM)
-def plan_uniform(geo, mx, octaves, lac, gain, mode, kinds, weights):
+def plan_uniform(geo, mx, octaves, lac, gain, mode, kinds, weights, spread):
     """For a footprint that is one sample's for all (``uniform``: a bake), whether
     ``fractal_taps`` computes every block at one tap per octave (pattern SINGLE, so no
     chains); then, for float32, each octave's kind (``octave_fade.octave_kind``) into kinds
-    (MAX_OCTAVES,) int64 and its weight into weights (MAX_OCTAVES,) float32: what
-    ``gradient_noise.fractal`` needs to give fractal_taps' values (without slots), bit for
-    bit, at point sampling's cost, with no per-block geometry or weights."""
+    (MAX_OCTAVES,) int64, its weight into weights (MAX_OCTAVES,) float32 and the sum that
+    fractal_taps writes as every sample's spread (marble's slots) into spread (1,) float32:
+    what ``gradient_noise.fractal`` needs to give fractal_taps' values, bit for bit, at point
+    sampling's cost, with no per-block geometry or weights (the slots are then all the sum,
+    the codes SINGLE)."""
     F = np.float32
     la = (stack_array(VEC, F), stack_array(VEC, F), stack_array(VEC, F))
     ax = (stack_array(VEC, F), stack_array(VEC, F), stack_array(VEC, F),
@@ -172,13 +181,17 @@ def plan_uniform(geo, mx, octaves, lac, gain, mode, kinds, weights):
                                   gain, mode, kk, gains, F)
     if pattern != of.SINGLE:
         return False
-    f = 1.0
+    f, amp, sp = 1.0, 1.0, F(0.0)
     for o in range(nmax):
         kinds[o] = of.octave_kind(o, ncomp, c, amax2, f)
         # one tap: its cell is the whole pixel (na = nb = 1)
         weights[o] = _first_weight(la, _cell_scales(f, one, one, F), F) \
             if kinds[o] == 1 else F(1.0)
+        if kinds[o] != 0:
+            sp += _spread_term(F(amp * min(1.0, octaves - o)), weights[o], kinds[o], F)
         f *= lac
+        amp *= gain
+    spread[0] = sp
     return True
 
 
@@ -324,7 +337,7 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
                 of.add_octave(acc, prev, n, wt, mm, kind, mean, ampo, o > 0, fb, ridged, F)
             if slots.shape[0] > 0 and kind != 0:
                 for j in range(mm):
-                    sp[j] += ampo * ampo * (F(1.0) - (wt[j] * wt[j] if kind == 1 else F(0.0)))
+                    sp[j] += _spread_term(ampo, wt[j], kind, F)
             f *= lac
             amp *= gain
         want = slots.shape[0] > 0

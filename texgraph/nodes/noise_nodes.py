@@ -43,6 +43,7 @@ from texgraph.kernels import fractal_taps as kt
 from texgraph.kernels import gradient_noise as kn
 from texgraph.kernels import pointwise as kpw
 from texgraph.kernels.lowlevel import readonly as ro
+from texgraph.kernels.octave_fade import SINGLE
 from texgraph.kernels.parallel import run
 from texgraph.nodes.params import AA, FRACTAL, PERIOD, SEED, SPEED, octave_cost
 from texgraph.nodes.transform import TRANSFORM_PARAMS, footprint_scale, transform_matrix
@@ -126,8 +127,9 @@ def fractal(ctx, p, xf, fw, params, mode, octaves, lacunarity=2.0, gain=0.5, off
     (``tap_footprint``: the octaves band-limited by footprint taps, kernels/fractal_taps.py,
     the screen-axis steps of ctx through xf's linear part). ``slots``: (slots (N * 4,),
     spread (N,), codes (N,)) for fractal_taps to fill (marble). A uniform ``Taps`` (a bake)
-    whose plan needs no taps runs as point sampling with fractal_taps' per-octave weights:
-    the same values at point sampling's cost."""
+    whose plan needs no taps runs as point sampling with fractal_taps' per-octave weights,
+    and the slots are filled as fractal_taps fills them then: the same values at point
+    sampling's cost."""
     n = p.shape[0]
     out = np.empty(n, F32)
     tab = kn.tables(params["seed"])
@@ -137,9 +139,10 @@ def fractal(ctx, p, xf, fw, params, mode, octaves, lacunarity=2.0, gain=0.5, off
     plan = ()  # a bake's per-octave weights (fractal_taps.plan_uniform), when they do
     if isinstance(fw, Taps):
         mx = ro(np.ascontiguousarray(xf[:, :3], F32).reshape(-1))
-        if fw.uniform and slots is None:
+        if fw.uniform:
             kinds, weights = np.zeros(kn.MAX_OCTAVES, np.int64), np.ones(kn.MAX_OCTAVES, F32)
-            if kt.plan_uniform(fw.geo, mx, *args[:3], int(mode), kinds, weights):
+            spread = np.zeros(1, F32)
+            if kt.plan_uniform(fw.geo, mx, *args[:3], int(mode), kinds, weights, spread):
                 fw, plan = NO_FOOTPRINT, (ro(kinds), ro(weights))
     if isinstance(fw, Taps):
         extra = _NO_SLOTS if slots is None else slots
@@ -152,6 +155,10 @@ def fractal(ctx, p, xf, fw, params, mode, octaves, lacunarity=2.0, gain=0.5, off
         run(kn.fractal3, n, ro(p), ro(xf), ro(fw), tab, *args, *plan)
     else:
         run(kn.fractal4, n, ro(p), ro(w), ro(xf), ro(fw), tab, *args, *plan)
+    if plan and slots is not None:  # what fractal_taps writes at one tap per octave
+        slots[0].reshape(n, 4)[:] = out[:, None]
+        slots[1][:] = spread[0]
+        slots[2][:] = SINGLE
     return out
 
 

@@ -201,6 +201,19 @@ def test_sanitize_counts_and_replaces(dtype):
     assert n == 2
 
 
+def test_private_copy_is_an_exact_writable_copy_over_chunks():
+    """The copy handed to users: every element (chunks split over threads, a ragged end),
+    bit for bit, C-contiguous, writable, not sharing memory with the source."""
+    from texgraph.core.arrays import private_copy
+
+    src = np.random.default_rng(2).standard_normal((300_007, 3)).astype(np.float32)
+    src[7, 1], src[299_999, 2] = np.nan, -np.inf
+    src.flags.writeable = False
+    out = private_copy(src)
+    assert out.flags.c_contiguous and out.flags.writeable and not np.shares_memory(out, src)
+    assert np.array_equal(out.view(np.int32), src.view(np.int32))
+
+
 def test_wood_rings_matches_numpy():
     from texgraph.kernels import pointwise as kpw
 

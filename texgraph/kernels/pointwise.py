@@ -89,18 +89,23 @@ def count_bad(lo, hi, a, limit, counts):
     """counts[c] = how many of chunk c of a (COUNT_CHUNK samples each; chunks [lo, hi)) are
     NaN, infinite or beyond +-limit."""
     for c in range(lo, hi):
+        s = a[c * COUNT_CHUNK:min(a.shape[0], (c + 1) * COUNT_CHUNK)]
         k = 0
-        for j in range(c * COUNT_CHUNK, min(a.shape[0], (c + 1) * COUNT_CHUNK)):
-            k += 0 if abs(a[j]) <= limit else 1  # False for NaN too
+        for j in range(s.shape[0]):  # see copy_flat
+            k += 0 if abs(s[j]) <= limit else 1  # False for NaN too
         counts[c] = k
 
 
 @njit(cache=True, nogil=True)
 def copy_flat(lo, hi, src, dst):
     """dst[lo:hi] = src[lo:hi] (float32): a copy split over threads, for the arrays handed
-    to users, whose fresh pages cost more than the copy itself."""
-    for i in range(lo, hi):
-        dst[i] = src[i]
+    to users, whose fresh pages cost more than the copy itself. The loop runs over slices
+    from index 0: an index that may be negative (i from lo) gets numba's wraparound select,
+    which kept this loop (and count_bad's) scalar, 11-12x slower (1 M floats: 1.33 ->
+    0.12 ms, 0.71 -> 0.06 ms)."""
+    s, d = src[lo:hi], dst[lo:hi]
+    for i in range(s.shape[0]):
+        d[i] = s[i]
 
 
 @njit(**INLINE)

@@ -109,7 +109,8 @@ def cells3(lo, hi, p, xf, seed, jitter, period, F, f1, f2, cid):
                         d2[j] = d1[j] if near else min(d2[j], d)
                         hid[j] = h if near else hid[j]
                         d1[j] = d if near else d1[j]
+        o1, o2, oc = f1[b0:b0 + m], f2[b0:b0 + m], cid[b0:b0 + m]  # from 0: no wraparound
         for j in range(m):
-            f1[b0 + j] = np.sqrt(d1[j])
-            f2[b0 + j] = np.sqrt(d2[j])
-            cid[b0 + j] = F(mix32_32(hid[j] ^ 0x5BD1E995) >> 8) * F(1.0 / 16777216.0)
+            o1[j] = np.sqrt(d1[j])
+            o2[j] = np.sqrt(d2[j])
+            oc[j] = F(mix32_32(hid[j] ^ 0x5BD1E995) >> 8) * F(1.0 / 16777216.0)

@@ -50,6 +50,7 @@ from texgraph.kernels.gradient_noise import (
     mode_mean,
     octave_noise,
     pad_points,
+    store_block,
 )
 from texgraph.kernels.lowlevel import INLINE, stack_array
 from texgraph.kernels.octave_fade import _FM, FBM, RIDGED
@@ -360,12 +361,12 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
             for j in range(m):
                 for i in range(4):
                     slots[4 * (b0 + j) + i] = acc[j]
-        for j in range(m):
-            out[b0 + j] = acc[j]
+        store_block(out, b0, m, acc)
         if want:
+            store_block(spread, b0, m, sp)
+            cb = codes[b0:b0 + m]
             for j in range(m):
-                spread[b0 + j] = sp[j]
-                codes[b0 + j] = pattern
+                cb[j] = pattern
 
 
 def fractal3t(lo, hi, p, xf, geo, uniform, mx, tab, octaves, lac, gain, offset, feedback,

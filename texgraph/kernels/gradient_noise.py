@@ -95,23 +95,51 @@ def clean(v):
 
 @njit(**INLINE, fastmath=_FM)
 def load_block(p, xf, b0, m, bx, by, bz):
-    """Rows [b0, b0 + m) of p through the affine ``xf`` (3, 4) into bx, by, bz; cleaned before
-    (so a NaN coordinate reads as 0 without spreading to the others) and after."""
+    """Rows [b0, b0 + m) of p (C-contiguous (N, >= 3)) through the affine ``xf`` (3, 4) into
+    bx, by, bz; cleaned before (so a NaN coordinate reads as 0 without spreading to the
+    others) and after. Why the slices (here and in ``store_block``): an index that may be
+    negative (``p[b0 + j, 0]``) gets numba's wraparound select, which made these loads
+    gathers (15 % of fractal_taps' time on a receding plane); a slice indexed from 0 has
+    none, and three columns (every caller's) read as one flat slice become loads and
+    shuffles."""
+    if p.shape[1] == 3:
+        flat = p.reshape(-1)[3 * b0:3 * (b0 + m)]
+        for j in range(m):
+            _load1(flat[3 * j], flat[3 * j + 1], flat[3 * j + 2], xf, j, bx, by, bz)
+    else:
+        pb = p[b0:b0 + m]
+        for j in range(m):
+            _load1(pb[j, 0], pb[j, 1], pb[j, 2], xf, j, bx, by, bz)
+
+
+@njit(**INLINE, fastmath=_FM)
+def _load1(x, y, z, xf, j, bx, by, bz):
+    x, y, z = clean(x), clean(y), clean(z)
+    bx[j] = clean(xf[0, 0] * x + xf[0, 1] * y + xf[0, 2] * z + xf[0, 3])
+    by[j] = clean(xf[1, 0] * x + xf[1, 1] * y + xf[1, 2] * z + xf[1, 3])
+    bz[j] = clean(xf[2, 0] * x + xf[2, 1] * y + xf[2, 2] * z + xf[2, 3])
+
+
+@njit(**INLINE)
+def store_block(out, b0, m, v):
+    """out[b0:b0 + m] = v[:m] (a slice indexed from 0: see ``load_block``)."""
+    ob = out[b0:b0 + m]
     for j in range(m):
-        x, y, z = clean(p[b0 + j, 0]), clean(p[b0 + j, 1]), clean(p[b0 + j, 2])
-        bx[j] = clean(xf[0, 0] * x + xf[0, 1] * y + xf[0, 2] * z + xf[0, 3])
-        by[j] = clean(xf[1, 0] * x + xf[1, 1] * y + xf[1, 2] * z + xf[1, 3])
-        bz[j] = clean(xf[2, 0] * x + xf[2, 1] * y + xf[2, 2] * z + xf[2, 3])
+        ob[j] = v[j]
 
 
 
 @njit(**INLINE)
 def load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four):
-    """``load_block``, and (``four``) w[(b0 + j) * ws] cleaned into bw[j]."""
+    """``load_block``, and (``four``) w[b0 + j] (ws = 1) or w[0] (ws = 0) cleaned into bw[j]."""
     load_block(p, xf, b0, m, bx, by, bz)
-    if four:
+    if four and ws:
+        wb = w[b0:b0 + m]
         for j in range(m):
-            bw[j] = clean(w[(b0 + j) * ws])
+            bw[j] = clean(wb[j])
+    elif four:
+        for j in range(m):
+            bw[j] = clean(w[0])
 
 
 @njit(**INLINE)
@@ -371,8 +399,7 @@ def fractal(lo, hi, p, w, xf, fw, tab, octaves, lac, gain, offset, feedback, mod
                            F(amp * min(1.0, octaves - o)), o > 0, fb, mode == RIDGED, F)
             f *= lac
             amp *= gain
-        for j in range(m):
-            out[b0 + j] = acc[j]
+        store_block(out, b0, m, acc)
 
 
 _UNPLANNED = (readonly(np.zeros(0, np.int64)), readonly(np.zeros(0, np.float32)))

@@ -243,9 +243,9 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, geo, uniform, mx, d, var_abs, 
         nb = min(BLOCK, hi - b0)
         # gather the strided (N, k) inputs into contiguous stack arrays, then run the
         # transcendental part as straight loops over them, which LLVM vectorises
+        pb = p[b0:b0 + nb]  # indexed from 0: no wraparound selects (gradient_noise.load_block)
         for j in range(nb):
-            i = b0 + j
-            x, y, z = _c(p[i, 0]), _c(p[i, 1]), _c(p[i, 2])
+            x, y, z = _c(pb[j, 0]), _c(pb[j, 1]), _c(pb[j, 2])
             ph[j] = freq * (lin[0] * x + lin[1] * y + lin[2] * z + lin[3])
         if filt:
             fields = block_fields(geo, b0, nb, uniform)
@@ -266,8 +266,9 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, geo, uniform, mx, d, var_abs, 
                 res[j] *= inv * kk[j]
         else:
             big = 0
+            tb = turb[b0:b0 + nb]
             for j in range(nb):
-                ph[j] += amp * turb[b0 + j]
+                ph[j] += amp * tb[j]
                 res[j] = fm.sin(ph[j])
                 big += not abs(ph[j]) <= fm.SIN_LIMIT
             # beyond the fast sine's range: libm. Only in blocks that need it: a loop this
@@ -276,5 +277,6 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, geo, uniform, mx, d, var_abs, 
                 for j in range(nb):
                     if not abs(ph[j]) <= fm.SIN_LIMIT:
                         res[j] = np.sin(ph[j])
+        ob = out[b0:b0 + nb]
         for j in range(nb):
-            out[b0 + j] = np.float32(min(max(0.5 + 0.5 * res[j], 0.0), 1.0))
+            ob[j] = np.float32(min(max(0.5 + 0.5 * res[j], 0.0), 1.0))

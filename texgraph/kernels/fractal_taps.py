@@ -346,6 +346,7 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
             f *= lac
             amp *= gain
         want = slots.shape[0] > 0
+        sb = slots[4 * b0:4 * (b0 + m)]  # from 0: no wraparound (gradient_noise.load_block)
         if ns > 1:  # the chains' mean (ridged), or the common part plus it (turbulence)
             inv = F(1.0 / ns)
             for j in range(m):
@@ -355,12 +356,12 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
                 base = F(0.0) if ridged else acc[j]
                 if want:  # slot i: the chain covering it
                     for i in range(4):
-                        slots[4 * (b0 + j) + i] = base + a4[((i * ns) // 4) * BLOCK + j]
+                        sb[4 * j + i] = base + a4[((i * ns) // 4) * BLOCK + j]
                 acc[j] = base + s * inv
         elif want:
             for j in range(m):
                 for i in range(4):
-                    slots[4 * (b0 + j) + i] = acc[j]
+                    sb[4 * j + i] = acc[j]
         store_block(out, b0, m, acc)
         if want:
             store_block(spread, b0, m, sp)

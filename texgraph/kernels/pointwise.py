@@ -8,6 +8,11 @@ in float64 what the NumPy statement computed in float64 and rounds once to float
 results are those of the statements they replace (the docstrings of the calling functions in
 texgraph/nodes state the edge cases; ``tests/test_pointwise.py`` holds each kernel to its
 NumPy statement).
+
+Each loops over its rows' slices from index 0 (``a.reshape(-1)[3 lo:3 hi]`` for (N, 3) rows, so
+the strided loads are whole vectors and shuffles): indexed from ``lo``, an index that may be
+negative gets numba's wraparound select, which kept the loops scalar (footprint_box at a 512^2
+preview: 5 ms a call).
 """
 
 from __future__ import annotations
@@ -47,38 +52,43 @@ def _nanmax(a, b):
 def pattern_points(lo, hi, p, xf, out):
     """out[j] = clip(M c(p[j]) + offset, +-QLIM), xf = [M | offset] (3, 4); c is the pattern
     kernels' own clamp (kernels/pattern ``_c``: NaN -> 0, +-QLIM) (rows [lo, hi))."""
-    for j in range(lo, hi):
-        x, y, z = _c(p[j, 0]), _c(p[j, 1]), _c(p[j, 2])
+    pf, of = p.reshape(-1)[3 * lo:3 * hi], out.reshape(-1)[3 * lo:3 * hi]
+    for j in range(hi - lo):
+        x, y, z = _c(pf[3 * j]), _c(pf[3 * j + 1]), _c(pf[3 * j + 2])
         for a in range(3):
             v = xf[a, 0] * x + xf[a, 1] * y + xf[a, 2] * z + xf[a, 3]
-            out[j, a] = min(max(v, -QLIM), QLIM)
+            of[3 * j + a] = min(max(v, -QLIM), QLIM)
 
 
 @njit(cache=True, nogil=True)
 def footprint_box(lo, hi, dx, dy, du, dv, m, out):
     """Per-axis box widths out[j] = min(max(|M dp/dx|, |M dp/dy|), 1e30) with dp/dx = dpdu
     du/dx + dpdv dv/dx (float32 inputs taken to float64; NaN propagates)."""
-    for j in range(lo, hi):
-        ax0 = du[j, 0] * np.float64(dx[j, 0]) + dv[j, 0] * np.float64(dx[j, 1])
-        ax1 = du[j, 1] * np.float64(dx[j, 0]) + dv[j, 1] * np.float64(dx[j, 1])
-        ax2 = du[j, 2] * np.float64(dx[j, 0]) + dv[j, 2] * np.float64(dx[j, 1])
-        ay0 = du[j, 0] * np.float64(dy[j, 0]) + dv[j, 0] * np.float64(dy[j, 1])
-        ay1 = du[j, 1] * np.float64(dy[j, 0]) + dv[j, 1] * np.float64(dy[j, 1])
-        ay2 = du[j, 2] * np.float64(dy[j, 0]) + dv[j, 2] * np.float64(dy[j, 1])
+    fx, fy = dx.reshape(-1)[2 * lo:2 * hi], dy.reshape(-1)[2 * lo:2 * hi]
+    fu, fv = du.reshape(-1)[3 * lo:3 * hi], dv.reshape(-1)[3 * lo:3 * hi]
+    fo = out.reshape(-1)[3 * lo:3 * hi]
+    for j in range(hi - lo):
+        x0, x1 = np.float64(fx[2 * j]), np.float64(fx[2 * j + 1])
+        y0, y1 = np.float64(fy[2 * j]), np.float64(fy[2 * j + 1])
+        u0, u1, u2 = fu[3 * j], fu[3 * j + 1], fu[3 * j + 2]
+        v0, v1, v2 = fv[3 * j], fv[3 * j + 1], fv[3 * j + 2]
+        ax0, ax1, ax2 = u0 * x0 + v0 * x1, u1 * x0 + v1 * x1, u2 * x0 + v2 * x1
+        ay0, ay1, ay2 = u0 * y0 + v0 * y1, u1 * y0 + v1 * y1, u2 * y0 + v2 * y1
         for a in range(3):
             px = abs(m[a, 0] * ax0 + m[a, 1] * ax1 + m[a, 2] * ax2)
             py = abs(m[a, 0] * ay0 + m[a, 1] * ay1 + m[a, 2] * ay2)
             w = _nanmax(px, py)
-            out[j, a] = w if (w != w or w <= 1e30) else 1e30
+            fo[3 * j + a] = w if (w != w or w <= 1e30) else 1e30
 
 
 @njit(cache=True, nogil=True)
 def scale_footprint(lo, hi, dw, s, out):
     """out = float32(min(float64(dw) * s, 1e30)), NaN kept (the fractal kernels read NaN as
     no footprint)."""
-    for j in range(lo, hi):
-        v = np.float64(dw[j]) * s
-        out[j] = np.float32(v if (v != v or v <= 1e30) else 1e30)
+    d, o = dw[lo:hi], out[lo:hi]
+    for j in range(hi - lo):
+        v = np.float64(d[j]) * s
+        o[j] = np.float32(v if (v != v or v <= 1e30) else 1e30)
 
 
 COUNT_CHUNK = 1 << 16
@@ -160,10 +170,11 @@ def _math1(op, a, b):
 def math_op(lo, hi, op, a, b, out):
     """out = float32(fin(a op b)) in float64, op an index into MATH_CODES (the semantics of
     texgraph.nodes.utility.math_op); the op is tested once per chunk, not per sample."""
+    sa, sb, so = a[lo:hi], b[lo:hi], out[lo:hi]
     for k in range(len(MATH_CODES)):
         if k == op:
-            for j in range(lo, hi):
-                out[j] = np.float32(_fin(_math1(k, np.float64(a[j]), np.float64(b[j]))))
+            for j in range(hi - lo):
+                so[j] = np.float32(_fin(_math1(k, np.float64(sa[j]), np.float64(sb[j]))))
 
 
 @njit(cache=True, nogil=True)
@@ -171,8 +182,9 @@ def remap(lo, hi, x, in_min, in_max, out_min, out_max, gamma, clamp, out):
     """Levels (texgraph.nodes.utility.remap) per sample, in float64."""
     span = in_max - in_min
     inv_g = 1.0 / gamma if gamma != 0 else 1.0
-    for j in range(lo, hi):
-        v = np.float64(x[j])
+    sx, so = x[lo:hi], out[lo:hi]
+    for j in range(hi - lo):
+        v = np.float64(sx[j])
         if span != 0:
             t = (v - in_min) / span
         else:
@@ -181,7 +193,7 @@ def remap(lo, hi, x, in_min, in_max, out_min, out_max, gamma, clamp, out):
             t = min(max(t, 0.0), 1.0) if t == t else t
         if gamma != 1.0:
             t = math.copysign(abs(t) ** inv_g, t) if t != 0 else 0.0
-        out[j] = np.float32(_fin(out_min + t * (out_max - out_min)))
+        so[j] = np.float32(_fin(out_min + t * (out_max - out_min)))
 
 
 @njit(cache=True, nogil=True)
@@ -189,8 +201,9 @@ def color_ramp(lo, hi, t, pos, col, mode, luma, color, value):
     """Colour of t between sorted stops pos (S,) / col (S, 3) float64, S >= 2; mode 0 linear,
     1 constant, 2 smooth (texgraph.nodes.utility.color_ramp); value = color . luma."""
     s = pos.shape[0]
-    for j in range(lo, hi):
-        x = np.float64(t[j])
+    st, sv, sc = t[lo:hi], value[lo:hi], color.reshape(-1)[3 * lo:3 * hi]
+    for j in range(hi - lo):
+        x = np.float64(st[j])
         x = x if x == x else pos[0]
         k = 0
         while k < s and pos[k] <= x:  # searchsorted(pos, x, side="right")
@@ -209,8 +222,8 @@ def color_ramp(lo, hi, t, pos, col, mode, luma, color, value):
         c0 = np.float32(col[k - 1, 0] + f * (col[k, 0] - col[k - 1, 0]))
         c1 = np.float32(col[k - 1, 1] + f * (col[k, 1] - col[k - 1, 1]))
         c2 = np.float32(col[k - 1, 2] + f * (col[k, 2] - col[k - 1, 2]))
-        color[j, 0], color[j, 1], color[j, 2] = c0, c1, c2
-        value[j] = c0 * luma[0] + c1 * luma[1] + c2 * luma[2]
+        sc[3 * j], sc[3 * j + 1], sc[3 * j + 2] = c0, c1, c2
+        sv[j] = c0 * luma[0] + c1 * luma[1] + c2 * luma[2]
 
 
 @njit(cache=True, nogil=True)
@@ -219,36 +232,39 @@ def wood_rings(lo, hi, q, d, grain, fw, rings, distortion, amount, filtered, out
     and footprint fw ((N,) or (1,) float32): clip(0.5 - 0.5 cos(2 pi rings r) sinc(rings fw)
     + amount grain, 0, 1), r = hypot(q.y, q.z) + distortion d (texgraph.nodes.pattern_nodes)."""
     step = 1 if fw.shape[0] > 1 else 0
-    for j in range(lo, hi):
-        r = math.hypot(q[j, 1], q[j, 2]) + distortion * np.float64(d[j])
+    sq, sd, sg, so = q.reshape(-1)[3 * lo:3 * hi], d[lo:hi], grain[lo:hi], out[lo:hi]
+    sw = fw[lo:hi] if step else fw
+    for j in range(hi - lo):
+        r = math.hypot(sq[3 * j + 1], sq[3 * j + 2]) + distortion * np.float64(sd[j])
         k = 1.0
         if filtered:
-            x = math.pi * rings * np.float64(fw[j * step])
+            x = math.pi * rings * np.float64(sw[j * step])
             k = math.sin(x) / x if x != 0 else 1.0
         ring = 0.5 - 0.5 * math.cos(2.0 * math.pi * rings * r) * k
-        v = ring + amount * np.float64(grain[j])
-        out[j] = np.float32(min(max(v, 0.0), 1.0) if v == v else v)
+        v = ring + amount * np.float64(sg[j])
+        so[j] = np.float32(min(max(v, 0.0), 1.0) if v == v else v)
 
 
 @njit(**INLINE)
 def _unit(x, y, z, out, j):
-    """out[j] = (x, y, z) / |.| with non-finite components read as 0; (0, 0, 1) when the
-    length is <= 1e-12 (texgraph.nodes.image_nodes)."""
+    """out[3 j:3 j + 3] = (x, y, z) / |.| (out: flat rows) with non-finite components read as
+    0; (0, 0, 1) when the length is <= 1e-12 (texgraph.nodes.image_nodes)."""
     x = x if abs(x) <= 1.7976931348623157e308 else 0.0  # NaN and +-inf -> 0
     y = y if abs(y) <= 1.7976931348623157e308 else 0.0
     z = z if abs(z) <= 1.7976931348623157e308 else 0.0
     length = math.sqrt(x * x + y * y + z * z)
     if length > 1e-12:
-        out[j, 0], out[j, 1], out[j, 2] = x / length, y / length, z / length
+        out[3 * j], out[3 * j + 1], out[3 * j + 2] = x / length, y / length, z / length
     else:
-        out[j, 0], out[j, 1], out[j, 2] = 0.0, 0.0, 1.0
+        out[3 * j], out[3 * j + 1], out[3 * j + 2] = 0.0, 0.0, 1.0
 
 
 @njit(cache=True, nogil=True)
 def normalize3(lo, hi, v, out):
     """Unit vectors of v (N, 3) float64 (see ``_unit``)."""
-    for j in range(lo, hi):
-        _unit(v[j, 0], v[j, 1], v[j, 2], out, j)
+    fv, fo = v.reshape(-1)[3 * lo:3 * hi], out.reshape(-1)[3 * lo:3 * hi]
+    for j in range(hi - lo):
+        _unit(fv[3 * j], fv[3 * j + 1], fv[3 * j + 2], fo, j)
 
 
 @njit(cache=True, nogil=True)
@@ -258,8 +274,9 @@ def height_normal(lo, hi, h, step, strength, out):
     s = strength / step, in float64 (texgraph.nodes.image_nodes height_to_normal)."""
     n = out.shape[0]
     inc = 1 if step.shape[0] > 1 else 0
-    for j in range(lo, hi):
-        k = strength / step[j * inc]
-        c = np.float64(h[j])
-        _unit(-(np.float64(h[n + j]) - c) * k, -(np.float64(h[2 * n + j]) - c) * k, 1.0,
-              out, j)
+    h0, hu, hv = h[lo:hi], h[n + lo:n + hi], h[2 * n + lo:2 * n + hi]
+    st, fo = (step[lo:hi] if inc else step), out.reshape(-1)[3 * lo:3 * hi]
+    for j in range(hi - lo):
+        k = strength / st[j * inc]
+        c = np.float64(h0[j])
+        _unit(-(np.float64(hu[j]) - c) * k, -(np.float64(hv[j]) - c) * k, 1.0, fo, j)

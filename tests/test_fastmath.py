@@ -22,6 +22,7 @@ def _vectorised(fn):
 
 
 sin, sin_coarse = _vectorised(fm.sin), _vectorised(fm.sin_coarse)
+cos = _vectorised(fm.cos)
 log2 = _vectorised(fm.log2)
 exp2_coarse = _vectorised(fm.exp2_coarse)
 
@@ -50,6 +51,16 @@ def test_sin_is_within_1e15_of_libm_over_its_range():
                                                              fm.SIN_LIMIT, -fm.SIN_LIMIT]])
     assert np.abs(sin(x) - np.sin(x)).max() <= 1e-15
     assert sin([0.0])[0] == 0.0 and sin([1e-300])[0] == 1e-300  # exact where sin x = x
+
+
+def test_cos_is_within_1e15_of_libm_over_its_range():
+    x = np.concatenate([RNG.uniform(-10, 10, 200_000), RNG.uniform(-1e4, 1e4, 100_000),
+                        RNG.uniform(-fm.SIN_LIMIT, fm.SIN_LIMIT, 100_000),
+                        np.arange(-2000, 2001) * (np.pi / 2), [0.0, -0.0, 5e-324, 1e-300,
+                                                             fm.SIN_LIMIT, -fm.SIN_LIMIT]])
+    assert np.abs(cos(x) - np.cos(x)).max() <= 1e-15
+    assert cos([0.0])[0] == 1.0 and cos([1e-300])[0] == 1.0
+    assert np.isnan(cos([np.nan])[0])
 
 
 def test_coarse_sine_and_exp_meet_their_filter_bounds():

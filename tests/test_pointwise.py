@@ -220,10 +220,13 @@ def test_wood_rings_matches_numpy():
     rng = np.random.default_rng(3)
     n = 5000
     q = rng.standard_normal((n, 3)) * 4.0
+    # phases beyond fastmath's range take libm (far from the axis, a huge footprint)
+    q[:40, 1:] *= np.logspace(5, 12, 40)[:, None]
     d = rng.standard_normal(n).astype(np.float32)
     grain = rng.standard_normal(n).astype(np.float32)
-    for fw in (np.abs(rng.standard_normal(n)).astype(np.float32) * 0.3,
-               np.float32([0.05]), np.float32([0.0])):
+    wide = np.abs(rng.standard_normal(n)).astype(np.float32) * 0.3
+    wide[40:60] = np.logspace(6, 12, 20)
+    for fw in (wide, np.float32([0.05]), np.float32([0.0])):
         rings, dist, amount = 7.0, 0.03, 0.12
         r = np.hypot(q[:, 1], q[:, 2]) + dist * d.astype(np.float64)
         k = np.sinc(rings * np.broadcast_to(fw, (n,)).astype(np.float64))
@@ -232,6 +235,11 @@ def test_wood_rings_matches_numpy():
         got = np.empty(n, np.float32)
         kpw.wood_rings(0, n, q, d, grain, fw, rings, dist, amount, True, got)
         assert _ulps(got, want) <= 1
+    bad = d.copy()
+    bad[7] = np.nan  # NaN distortion: a NaN value (the engine's guard makes it 0)
+    got = np.empty(n, np.float32)
+    kpw.wood_rings(0, n, q, bad, grain, np.float32([0.05]), 7.0, 0.03, 0.12, True, got)
+    assert np.isnan(got[7]) and np.isfinite(np.delete(got, 7)).all()
 
 
 def np_normalize(n):

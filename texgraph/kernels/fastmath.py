@@ -1,4 +1,4 @@
-"""Branch-free float64 sin, log2, exp2 and sinc that LLVM can vectorise.
+"""Branch-free float64 sin, cos, log2, exp2 and sinc that LLVM can vectorise.
 
 Why: numba lowers ``np.sin`` / ``np.exp`` / ``np.log2`` to scalar libm calls (no SVML here),
 which keeps a loop that calls them from vectorising: in marble's filter they cost more than
@@ -7,10 +7,10 @@ instead of branches, inlined into the caller's loop. ``error_model="numpy"``: nu
 (Python) model guards every float division with a ZeroDivisionError branch, which alone
 keeps a loop scalar; callers that divide should use it too.
 
-Accuracy (tests/test_fastmath.py against NumPy): ``sin`` within 1e-15 absolute for |x| <=
-SIN_LIMIT (Cody-Waite reduction by pi in three parts, k * part exact for |k| < 2**28;
-callers route larger arguments to ``np.sin``); ``log2`` within 1e-12 absolute for finite x >
-0 (exact at powers of two). The ``_coarse`` variants are for filter weights: ``sin_coarse``
+Accuracy (tests/test_fastmath.py against NumPy): ``sin`` and ``cos`` within 1e-15 absolute
+for |x| <= SIN_LIMIT (Cody-Waite reduction by pi in three parts, k * part exact for |k| <
+2**28; callers route larger arguments to libm); ``log2`` within 1e-12 absolute for finite
+x > 0 (exact at powers of two). The ``_coarse`` variants are for filter weights: ``sin_coarse``
 within 4e-6 absolute, ``exp2_coarse`` within 2e-7 relative for x in [-1000, 1000] (clamped
 there, so 2**-1000 stands in for 0 and nothing overflows; exact at integers); ``sinc2``
 (built on ``sin_coarse``) within 5e-6 per factor. About 5 ns per value in a vectorised loop
@@ -34,6 +34,8 @@ _C3 = -3.4302489988857658e-15
 _INV_PI = 1.0 / math.pi
 # 1/3!, ..., 1/17! with alternating signs, highest first (Horner order after 1/19!)
 _SIN_TAYLOR = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(8, 0, -1))
+# 1/20!, -1/18!, ..., -1/2! (Horner order)
+_COS_TAYLOR = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(10, 0, -1))
 _LN2 = math.log(2.0)
 
 
@@ -92,6 +94,18 @@ def sin(x):
     for c in _SIN_TAYLOR:
         p = c + r2 * p
     return sign * (r + r * r2 * p)
+
+
+@njit(**INLINE, error_model="numpy")
+def cos(x):
+    """cos(x) for |x| <= SIN_LIMIT (larger |x|: finite but inaccurate): (-1)**k cos(r) with
+    ``_reduce``'s r, Taylor to r**20 on |r| <= pi / 2 (truncation 2e-17)."""
+    r, sign = _reduce(x)
+    r2 = r * r
+    p = _COS_TAYLOR[0]
+    for c in _COS_TAYLOR[1:]:
+        p = c + r2 * p
+    return sign * (1.0 + r2 * p)
 
 
 @njit(**INLINE, error_model="numpy")

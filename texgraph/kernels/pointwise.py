@@ -22,6 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
+from texgraph.kernels import fastmath as fm
 from texgraph.kernels.lowlevel import INLINE
 from texgraph.kernels.pattern import _BIG as QLIM
 from texgraph.kernels.pattern import _c
@@ -226,23 +227,46 @@ def color_ramp(lo, hi, t, pos, col, mode, luma, color, value):
         sv[j] = c0 * luma[0] + c1 * luma[1] + c2 * luma[2]
 
 
-@njit(cache=True, nogil=True)
+@njit(**INLINE, error_model="numpy")
+def _ring(y, z, d, w, g, rings, distortion, amount, filtered, vector):
+    """One sample of ``wood_rings``, with fastmath's sin / cos and a plain square root
+    (``vector``: vectorisable, valid for phases up to SIN_LIMIT, where the root's rounding
+    moves the phase by < 3e-8) or libm's sin, cos and hypot. Returns (value, whether a phase
+    is beyond SIN_LIMIT or NaN)."""
+    yz = y * y + z * z  # |q| <= QLIM: no overflow
+    r = (math.sqrt(yz) if vector else math.hypot(y, z)) + distortion * np.float64(d)
+    ph, x, k = 2.0 * math.pi * rings * r, math.pi * rings * np.float64(w), 1.0
+    if filtered:
+        s = fm.sin(x) if vector else math.sin(x)
+        k = s / x if x != 0 else 1.0
+    c = fm.cos(ph) if vector else math.cos(ph)
+    v = 0.5 - 0.5 * c * k + amount * np.float64(g)
+    big = not (abs(ph) <= fm.SIN_LIMIT and (abs(x) <= fm.SIN_LIMIT or not filtered))
+    return np.float32(min(max(v, 0.0), 1.0) if v == v else v), big
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def wood_rings(lo, hi, q, d, grain, fw, rings, distortion, amount, filtered, out):
     """Wood's value from pattern-space q (N, 3), its distortion fBm d and grain (N,) float32
     and footprint fw ((N,) or (1,) float32): clip(0.5 - 0.5 cos(2 pi rings r) sinc(rings fw)
-    + amount grain, 0, 1), r = hypot(q.y, q.z) + distortion d (texgraph.nodes.pattern_nodes)."""
+    + amount grain, 0, 1), r = hypot(q.y, q.z) + distortion d (texgraph.nodes.pattern_nodes).
+    One vectorised pass with fastmath's sin and cos (within 1e-15 of libm), then libm for the
+    samples whose phase is beyond their range (or NaN), as marble does: libm in the loop kept
+    it scalar, 4x slower."""
     step = 1 if fw.shape[0] > 1 else 0
     sq, sd, sg, so = q.reshape(-1)[3 * lo:3 * hi], d[lo:hi], grain[lo:hi], out[lo:hi]
     sw = fw[lo:hi] if step else fw
+    big = 0
     for j in range(hi - lo):
-        r = math.hypot(sq[3 * j + 1], sq[3 * j + 2]) + distortion * np.float64(sd[j])
-        k = 1.0
-        if filtered:
-            x = math.pi * rings * np.float64(sw[j * step])
-            k = math.sin(x) / x if x != 0 else 1.0
-        ring = 0.5 - 0.5 * math.cos(2.0 * math.pi * rings * r) * k
-        v = ring + amount * np.float64(sg[j])
-        so[j] = np.float32(min(max(v, 0.0), 1.0) if v == v else v)
+        so[j], b = _ring(sq[3 * j + 1], sq[3 * j + 2], sd[j], sw[j * step], sg[j], rings,
+                         distortion, amount, filtered, True)
+        big += b
+    if big:
+        for j in range(hi - lo):
+            v, b = _ring(sq[3 * j + 1], sq[3 * j + 2], sd[j], sw[j * step], sg[j], rings,
+                         distortion, amount, filtered, False)
+            if b:
+                so[j] = v
 
 
 @njit(**INLINE)

@@ -459,3 +459,24 @@ def test_concurrent_calls_match_sequential():
         t.join()
     for e, g in zip(expected, got, strict=True):
         assert np.array_equal(e, g)
+
+
+def test_fractal_kernel_reads_rows_of_more_than_three_columns_alike():
+    """The kernels take rows (N, >= 3): three columns are read as one flat slice, wider rows
+    by row; both give the same bits, including a ragged last block and NaN coordinates."""
+    from texgraph.kernels import gradient_noise as kn
+    from texgraph.kernels.lowlevel import readonly
+
+    rng = np.random.default_rng(5)
+    n = 3 * kn.BLOCK + 17
+    wide = rng.uniform(-40.0, 40.0, (n, 5))
+    wide[9, 1] = np.nan
+    xf = readonly(np.hstack([np.eye(3) * 1.7, np.full((3, 1), 0.3)]))
+    outs = []
+    for p in (np.ascontiguousarray(wide[:, :3]), wide):
+        out = np.empty(n, np.float32)
+        kn.fractal3(0, n, readonly(p), xf, readonly(np.zeros(1, np.float32)), kn.tables(0),
+                    6.0, 2.0, 0.5, 1.0, 2.0, kn.TURBULENCE, 0, np.float32, out)
+        outs.append(out)
+    assert np.array_equal(outs[0].view(np.int32), outs[1].view(np.int32))
+    assert np.isfinite(outs[0]).all()

@@ -11,13 +11,15 @@ point sampling computes ceil(octaves); its taps' mean is weighted per sample by
 ``octave_fade.tap_weight`` and the rest of it replaced by its mean. Samples without a
 footprint come out as the point-sampled sum (all their taps coincide, their weights are 1),
 though not bit for bit: antialias off calls fractal3. Cost, measured (1 thread, kernel only,
-fbm 10 octaves on bench/accuracy.py's receding plane at 512 x 384): 1.24x point sampling's.
-In its units: the footprint pass 0.18 (2.4 ns a sample, compute-bound: the same with its
-inputs in cache), the 6.1 octaves a sample computed 0.6, their 2.9 taps a sample 0.35 (a
-tap costs about 1.3 evaluations: its coordinates and sums), the weights 0.05. The taps are
-what makes the rule >= 2x closer than point sampling: RESERVE 2 leaves ridged 1.85x closer
-on bench/accuracy.py's proof plane (8 octaves, 256 x 192), RESERVE 3 every mode there
-under 2x; so RESERVE stays 1, short of point sampling's cost.
+fbm 10 octaves on bench/accuracy.py's receding plane at 512 x 384): 1.55x point sampling's
+(1.37x before point sampling's own loads and stores lost their wraparound selects, which
+made it 1.42x faster and this kernel 1.21x). Where it goes (perf samples in this kernel):
+the noise evaluations half (6.1 octaves a sample and their 2.9 taps, against point
+sampling's 10), the footprint pass 8.5 % (2.4 ns a sample, compute-bound: the same with its
+inputs in cache), forming the taps' coordinates 9.4 %, loading the points 9 %, the weights
+about 5 %. The taps are what makes the rule >= 2x closer than point sampling: RESERVE 2
+leaves ridged 1.85x closer on bench/accuracy.py's proof plane (8 octaves, 256 x 192),
+RESERVE 3 every mode there under 2x; so RESERVE stays 1, short of point sampling's cost.
 
 Bakes: a footprint that is one sample's for all (``uniform``) gives every block the same
 octaves, taps and weights. ``plan_uniform`` works them out once; where no octave needs taps

@@ -44,20 +44,23 @@ def sinc(x):
 RNG = np.random.default_rng(11)
 
 
+def _over_the_range():
+    """Arguments over sin's and cos's range: small, large, near the limit, the multiples of
+    pi / 2 (where the reduction switches), signed zeros, subnormals and the limits."""
+    return np.concatenate([RNG.uniform(-10, 10, 200_000), RNG.uniform(-1e4, 1e4, 100_000),
+                           RNG.uniform(-fm.SIN_LIMIT, fm.SIN_LIMIT, 100_000),
+                           np.arange(-2000, 2001) * (np.pi / 2),
+                           [0.0, -0.0, 5e-324, 1e-300, fm.SIN_LIMIT, -fm.SIN_LIMIT]])
+
+
 def test_sin_is_within_1e15_of_libm_over_its_range():
-    x = np.concatenate([RNG.uniform(-10, 10, 200_000), RNG.uniform(-1e4, 1e4, 100_000),
-                        RNG.uniform(-fm.SIN_LIMIT, fm.SIN_LIMIT, 100_000),
-                        np.arange(-2000, 2001) * (np.pi / 2), [0.0, -0.0, 5e-324, 1e-300,
-                                                             fm.SIN_LIMIT, -fm.SIN_LIMIT]])
+    x = _over_the_range()
     assert np.abs(sin(x) - np.sin(x)).max() <= 1e-15
     assert sin([0.0])[0] == 0.0 and sin([1e-300])[0] == 1e-300  # exact where sin x = x
 
 
 def test_cos_is_within_1e15_of_libm_over_its_range():
-    x = np.concatenate([RNG.uniform(-10, 10, 200_000), RNG.uniform(-1e4, 1e4, 100_000),
-                        RNG.uniform(-fm.SIN_LIMIT, fm.SIN_LIMIT, 100_000),
-                        np.arange(-2000, 2001) * (np.pi / 2), [0.0, -0.0, 5e-324, 1e-300,
-                                                             fm.SIN_LIMIT, -fm.SIN_LIMIT]])
+    x = _over_the_range()
     assert np.abs(cos(x) - np.cos(x)).max() <= 1e-15
     assert cos([0.0])[0] == 1.0 and cos([1e-300])[0] == 1.0
     assert np.isnan(cos([np.nan])[0])

@@ -19,8 +19,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from texgraph.kernels.gradient_noise import _FM, _ILIM, BLOCK, load_block
+from texgraph.kernels.gradient_noise import _FM, _ILIM
 from texgraph.kernels.lowlevel import INLINE, cell_hash32, mix32_32, stack_array
+from texgraph.kernels.noise_blocks import BLOCK, load_block
 
 M32 = 0xFFFFFFFF
 

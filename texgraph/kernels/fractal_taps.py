@@ -43,18 +43,9 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels import octave_fade as of
-from texgraph.kernels.gradient_noise import (
-    BLOCK,
-    MAX_OCTAVES,
-    VEC,
-    _scratch,
-    load_points,
-    mode_mean,
-    octave_noise,
-    pad_points,
-    store_block,
-)
+from texgraph.kernels.gradient_noise import MAX_OCTAVES, _scratch, mode_mean, octave_noise
 from texgraph.kernels.lowlevel import INLINE, stack_array
+from texgraph.kernels.noise_blocks import BLOCK, VEC, load_points, pad_points, store_block
 from texgraph.kernels.octave_fade import _FM, FBM, RIDGED
 
 RESERVE = 1  # evaluations per sample a block keeps back for the taps' own work (see above)

@@ -1,7 +1,8 @@
 """Gradient-noise kernels: Ken Perlin's improved noise (3-D), a 4-D extension of it, and the
 fractal sums built on them (fBm, turbulence, ridged multifractal).
 
-Tables: ``noise_tables`` (Ken Perlin's permutation for seed 0, the gradient codes).
+Tables: ``noise_tables`` (Ken Perlin's permutation for seed 0, the gradient codes). Block
+loads and stores: ``noise_blocks``.
 
 Hashing and gradients
 ---------------------
@@ -51,6 +52,13 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels.lowlevel import INLINE, LANES, blut, gfield8, readonly, stack_array
+from texgraph.kernels.noise_blocks import (  # noqa: F401  (re-exported: kn.BLOCK ...)
+    BLOCK,
+    VEC,
+    load_points,
+    pad_points,
+    store_block,
+)
 from texgraph.kernels.noise_tables import (  # noqa: F401  (re-exported: kn.tables ...)
     KEN_PERM,
     T_CODE3,
@@ -70,88 +78,17 @@ from texgraph.kernels.octave_fade import (  # noqa: F401  (the modes: kn.FBM ...
     signal,
 )
 
-BLOCK = 256
 MAX_OCTAVES = 16
-VEC = 64  # samples: a multiple of every vector loop's width (LLVM's, times its unroll)
 # E|n| and E[n^2] over uniformly random points (measured, 2**22 samples for each of seeds
 # 0..3, spread +-1%): what a band-limited octave fades to in turbulence and ridged sums.
 ABS_MEAN3, SQ_MEAN3 = 0.2186, 0.0719
 ABS_MEAN4, SQ_MEAN4 = 0.2373, 0.0856
-_VLIM = 1e280  # inputs are clamped here so that coordinate * frequency stays finite
 _ILIM = 2.0**62  # lattice indices are clamped here before the integer conversion
 
 # Octave i samples noise(p * lacunarity**i + i * _STEP): the fractional shifts keep the lattice
 # zeros of different octaves apart (octave 0 is unshifted; w is never shifted, see above).
 _STEP = np.array([0.6180339887498949, 0.4142135623730950, 0.7320508075688772])
 OCTAVE_SHIFT = tuple(float(v) for v in _STEP)  # public: the documented per-octave shift
-
-
-@njit(**INLINE, fastmath=_FM)
-def clean(v):
-    """Finite coordinate: NaN -> 0, clamped to +-_VLIM."""
-    v = v if v == v else 0.0
-    return min(max(v, -_VLIM), _VLIM)
-
-
-@njit(**INLINE, fastmath=_FM)
-def load_block(p, xf, b0, m, bx, by, bz):
-    """Rows [b0, b0 + m) of p (C-contiguous (N, >= 3)) through the affine ``xf`` (3, 4) into
-    bx, by, bz; cleaned before (so a NaN coordinate reads as 0 without spreading to the
-    others) and after. Why the slices (here and in ``store_block``): an index that may be
-    negative (``p[b0 + j, 0]``) gets numba's wraparound select, which made these loads
-    gathers (15 % of fractal_taps' time on a receding plane); a slice indexed from 0 has
-    none, and three columns (every caller's) read as one flat slice become loads and
-    shuffles."""
-    if p.shape[1] == 3:
-        flat = p.reshape(-1)[3 * b0:3 * (b0 + m)]
-        for j in range(m):
-            _load1(flat[3 * j], flat[3 * j + 1], flat[3 * j + 2], xf, j, bx, by, bz)
-    else:
-        pb = p[b0:b0 + m]
-        for j in range(m):
-            _load1(pb[j, 0], pb[j, 1], pb[j, 2], xf, j, bx, by, bz)
-
-
-@njit(**INLINE, fastmath=_FM)
-def _load1(x, y, z, xf, j, bx, by, bz):
-    x, y, z = clean(x), clean(y), clean(z)
-    bx[j] = clean(xf[0, 0] * x + xf[0, 1] * y + xf[0, 2] * z + xf[0, 3])
-    by[j] = clean(xf[1, 0] * x + xf[1, 1] * y + xf[1, 2] * z + xf[1, 3])
-    bz[j] = clean(xf[2, 0] * x + xf[2, 1] * y + xf[2, 2] * z + xf[2, 3])
-
-
-@njit(**INLINE)
-def store_block(out, b0, m, v):
-    """out[b0:b0 + m] = v[:m] (a slice indexed from 0: see ``load_block``)."""
-    ob = out[b0:b0 + m]
-    for j in range(m):
-        ob[j] = v[j]
-
-
-
-@njit(**INLINE)
-def load_points(p, w, ws, xf, b0, m, bx, by, bz, bw, four):
-    """``load_block``, and (``four``) w[b0 + j] (ws = 1) or w[0] (ws = 0) cleaned into bw[j]."""
-    load_block(p, xf, b0, m, bx, by, bz)
-    if four and ws:
-        wb = w[b0:b0 + m]
-        for j in range(m):
-            bw[j] = clean(wb[j])
-    elif four:
-        for j in range(m):
-            bw[j] = clean(w[0])
-
-
-@njit(**INLINE)
-def pad_points(m, bx, by, bz, bw):
-    """Where a block of m samples' octave loops end, mm: m rounded up to whole vectors, with
-    the points past m zeroed. A short last block would otherwise take other code paths (an
-    epilogue loop), whose roundings differ, so a sample's bits would depend on where its
-    block ends (region bakes must not)."""
-    mm = min(BLOCK, -(-m // VEC) * VEC)
-    for j in range(m, mm):
-        bx[j], by[j], bz[j], bw[j] = 0.0, 0.0, 0.0, 0.0
-    return mm
 
 
 @njit(**INLINE, fastmath=_FM)

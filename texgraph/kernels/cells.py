@@ -110,7 +110,7 @@ def cells3(lo, hi, p, xf, seed, jitter, period, F, f1, f2, cid):
                         d2[j] = d1[j] if near else min(d2[j], d)
                         hid[j] = h if near else hid[j]
                         d1[j] = d if near else d1[j]
-        o1, o2, oc = f1[b0:b0 + m], f2[b0:b0 + m], cid[b0:b0 + m]  # from 0: no wraparound
+        o1, o2, oc = f1[b0:b0 + m], f2[b0:b0 + m], cid[b0:b0 + m]
         for j in range(m):
             o1[j] = np.sqrt(d1[j])
             o2[j] = np.sqrt(d2[j])

@@ -67,14 +67,13 @@ def _geometry(b0, m, uniform, mx, geo, la, ax, c, log_lac, F):
     """a**2, W_C a**2 and W_C b**2 of sample j into la[0..2][j] and its noise-space axes L, S
     into ax[0..5][j] (``octave_fade.footprint_axes``, once per sample: a second pass for the
     axes of the blocks that use taps -- nearly all of a receding plane's -- cost 2.8 ns a
-    sample against this pass's 2.2).
-    Returns (how many octaves some sample keeps (f a < 2**TAP_TOP; all of them without a
-    footprint), the block's largest a**2, log2 of the RMS a and b over every 16th sample
-    with a footprint -- the block's typical footprint -- and whether it has any). Straight
-    loops and integer reductions only (float ones would not vectorise without
-    reassociation; a**2 >= 0 orders as its float32 bits do). The axes themselves are
-    Compiled apart (one call per block), which keeps the octave loop small enough for LLVM
-    to optimise steadily."""
+    sample against this pass's 2.2). Returns (how many octaves some sample keeps (f a <
+    2**TAP_TOP; all of them without a footprint), the block's largest a**2, log2 of the RMS
+    a and b over every 16th sample with a footprint -- the block's typical footprint -- and
+    whether it has any). Straight loops and integer reductions only (float ones would not
+    vectorise without reassociation; a**2 >= 0 orders as its float32 bits do). Compiled
+    apart (one call per block), which keeps the octave loop small enough for LLVM to
+    optimise steadily."""
     fields = of.block_fields(geo, b0, m, uniform)
     cf = F(c)
     if uniform:
@@ -339,7 +338,7 @@ def fractal_taps(lo, hi, p, w, xf, geo, uniform, mx, tab, octaves, lac, gain, of
             f *= lac
             amp *= gain
         want = slots.shape[0] > 0
-        sb = slots[4 * b0:4 * (b0 + m)]  # from 0: no wraparound (gradient_noise.load_block)
+        sb = slots[4 * b0:4 * (b0 + m)]
         if ns > 1:  # the chains' mean (ridged), or the common part plus it (turbulence)
             inv = F(1.0 / ns)
             for j in range(m):

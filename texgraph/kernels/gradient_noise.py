@@ -52,13 +52,7 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels.lowlevel import INLINE, LANES, blut, gfield8, readonly, stack_array
-from texgraph.kernels.noise_blocks import (  # noqa: F401  (re-exported: kn.BLOCK ...)
-    BLOCK,
-    VEC,
-    load_points,
-    pad_points,
-    store_block,
-)
+from texgraph.kernels.noise_blocks import BLOCK, load_points, pad_points, store_block
 from texgraph.kernels.noise_tables import (  # noqa: F401  (re-exported: kn.tables ...)
     KEN_PERM,
     T_CODE3,

@@ -1,5 +1,5 @@
-"""LLVM-level helpers for vectorisable numba kernels: stack arrays, unchecked 32-bit table
-lookups, 64-lane byte-table lookups and packed-field decoding.
+"""LLVM-level helpers for vectorisable numba kernels: stack arrays, row slices, unchecked
+32-bit table lookups, 64-lane byte-table lookups and packed-field decoding.
 
 Why: LLVM only vectorises a loop with table gathers when it can prove the stores do not
 alias the table; arrays on the kernel's own stack (``stack_array``) give it that proof.
@@ -8,6 +8,12 @@ numba widens int32 arithmetic to int64, which halves the vector width of gathers
 numba's target has the feature (``_target_has``), so a kernel compiles on any CPU. An edit
 here reaches the kernels that inline these helpers through the kernel cache's source digest
 (compile_cache), not numba's per-file key.
+
+Slices: a kernel's loop over [lo, hi) indexes slices of its arrays from 0 (``a[lo:hi]``, and
+``rows`` for (N, k) arrays), never ``a[i]`` with i from lo or ``a[b0 + j]``: numba gives an
+index that may be negative a wraparound select, which kept such loops scalar or made their
+loads gathers (count_bad and copy_flat 12x and 11x slower, the noise kernels' point loads 15
+% of a receding plane's tap kernel, footprint_box 5 ms a call at a 512^2 preview).
 """
 
 from __future__ import annotations
@@ -57,6 +63,15 @@ def lut(typingctx, arr, idx):
 def stack_array(n, dtype):
     """A C array of ``n`` (a literal int) ``dtype`` elements on the caller's stack."""
     return carray(stack_ptr(n, dtype), n)
+
+
+@njit(**INLINE)
+def rows(a, lo, hi):
+    """Rows [lo, hi) of a C-contiguous 2-D array as one flat slice, indexed from 0: row j's
+    column c is element k j + c (k = a.shape[1]). With k written as a literal in the
+    caller's index (``3 * j + c``) LLVM loads the rows as whole vectors and shuffles them."""
+    k = a.shape[1]
+    return a.reshape(-1)[k * lo:k * hi]
 
 
 def readonly(a):

@@ -5,17 +5,14 @@ A kernel works on blocks of ``BLOCK`` samples (``gradient_noise``'s Layout): ``l
 (``clean``: NaN -> 0, clamped to +-1e280 so that coordinate * frequency stays finite),
 ``pad_points`` rounds a short block up to whole vectors, ``store_block`` writes results out.
 
-Why slices indexed from 0: an index that may be negative (``p[b0 + j, 0]``,
-``out[b0 + j]``) gets numba's wraparound select, which made the point loads gathers and kept
-the stores scalar (the loads alone were 15 % of fractal_taps' time on a receding plane);
-sliced, three-column rows read as one flat slice become vector loads and shuffles.
+All index the block's slices from 0 (``lowlevel`` module doc, Slices).
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-from texgraph.kernels.lowlevel import INLINE
+from texgraph.kernels.lowlevel import INLINE, rows
 from texgraph.kernels.octave_fade import _FM
 
 BLOCK = 256
@@ -35,14 +32,13 @@ def load_block(p, xf, b0, m, bx, by, bz):
     """Rows [b0, b0 + m) of p (C-contiguous (N, >= 3)) through the affine ``xf`` (3, 4) into
     bx, by, bz; cleaned before (so a NaN coordinate reads as 0 without spreading to the
     others) and after. Three columns (every caller's) are read as one flat slice."""
-    if p.shape[1] == 3:
-        flat = p.reshape(-1)[3 * b0:3 * (b0 + m)]
+    flat, k = rows(p, b0, b0 + m), p.shape[1]
+    if k == 3:  # the literal stride: whole-vector loads and shuffles
         for j in range(m):
             _load1(flat[3 * j], flat[3 * j + 1], flat[3 * j + 2], xf, j, bx, by, bz)
     else:
-        pb = p[b0:b0 + m]
         for j in range(m):
-            _load1(pb[j, 0], pb[j, 1], pb[j, 2], xf, j, bx, by, bz)
+            _load1(flat[k * j], flat[k * j + 1], flat[k * j + 2], xf, j, bx, by, bz)
 
 
 @njit(**INLINE, fastmath=_FM)
@@ -59,7 +55,6 @@ def store_block(out, b0, m, v):
     ob = out[b0:b0 + m]
     for j in range(m):
         ob[j] = v[j]
-
 
 
 @njit(**INLINE)

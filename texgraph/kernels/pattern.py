@@ -19,7 +19,7 @@ from numba import njit
 from texgraph.kernels import fastmath as fm
 from texgraph.kernels.cells import M32, cell_hash
 from texgraph.kernels.gradient_noise import BLOCK
-from texgraph.kernels.lowlevel import INLINE, stack_array
+from texgraph.kernels.lowlevel import INLINE, rows, stack_array
 from texgraph.kernels.octave_fade import (
     PAIR,
     SINGLE,
@@ -222,8 +222,8 @@ def _slot_sines(b0, nb, nsl, ph, dl, ds, amp, slots, codes, res, libm):
 def marble(lo, hi, p, lin, turb, freq, amp, filt, geo, uniform, mx, d, var_abs, slots, spread,
            codes, out):
     """Marble 0.5 + 0.5 sin(phase) with phase = freq (lin[:3] . p + lin[3]) + amp turb
-    (lin = d^T M, d . offset: the pattern-space coordinate across the veins; d the unit
-    direction, M = mx the transform).
+    (p (N, 3) C-contiguous; lin = d^T M, d . offset: the pattern-space coordinate across the
+    veins; d the unit direction, M = mx the transform).
 
     ``filt`` False point-samples (turb (N,): the turbulence at p). Otherwise turb is not
     read: the turbulence comes as the 4 slot sums of ``fractal_taps`` (slots (N * 4,), codes,
@@ -243,9 +243,9 @@ def marble(lo, hi, p, lin, turb, freq, amp, filt, geo, uniform, mx, d, var_abs, 
         nb = min(BLOCK, hi - b0)
         # gather the strided (N, k) inputs into contiguous stack arrays, then run the
         # transcendental part as straight loops over them, which LLVM vectorises
-        pb = p[b0:b0 + nb]  # indexed from 0: no wraparound selects (gradient_noise.load_block)
+        pb = rows(p, b0, b0 + nb)
         for j in range(nb):
-            x, y, z = _c(pb[j, 0]), _c(pb[j, 1]), _c(pb[j, 2])
+            x, y, z = _c(pb[3 * j]), _c(pb[3 * j + 1]), _c(pb[3 * j + 2])
             ph[j] = freq * (lin[0] * x + lin[1] * y + lin[2] * z + lin[3])
         if filt:
             fields = block_fields(geo, b0, nb, uniform)

@@ -9,10 +9,7 @@ results are those of the statements they replace (the docstrings of the calling 
 texgraph/nodes state the edge cases; ``tests/test_pointwise.py`` holds each kernel to its
 NumPy statement).
 
-Each loops over its rows' slices from index 0 (``a.reshape(-1)[3 lo:3 hi]`` for (N, 3) rows, so
-the strided loads are whole vectors and shuffles): indexed from ``lo``, an index that may be
-negative gets numba's wraparound select, which kept the loops scalar (footprint_box at a 512^2
-preview: 5 ms a call).
+Each loops over its rows' slices from index 0 (``lowlevel`` module doc, Slices).
 """
 
 from __future__ import annotations
@@ -23,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from texgraph.kernels import fastmath as fm
-from texgraph.kernels.lowlevel import INLINE
+from texgraph.kernels.lowlevel import INLINE, rows
 from texgraph.kernels.pattern import _BIG as QLIM
 from texgraph.kernels.pattern import _c
 
@@ -53,7 +50,7 @@ def _nanmax(a, b):
 def pattern_points(lo, hi, p, xf, out):
     """out[j] = clip(M c(p[j]) + offset, +-QLIM), xf = [M | offset] (3, 4); c is the pattern
     kernels' own clamp (kernels/pattern ``_c``: NaN -> 0, +-QLIM) (rows [lo, hi))."""
-    pf, of = p.reshape(-1)[3 * lo:3 * hi], out.reshape(-1)[3 * lo:3 * hi]
+    pf, of = rows(p, lo, hi), rows(out, lo, hi)
     for j in range(hi - lo):
         x, y, z = _c(pf[3 * j]), _c(pf[3 * j + 1]), _c(pf[3 * j + 2])
         for a in range(3):
@@ -65,9 +62,8 @@ def pattern_points(lo, hi, p, xf, out):
 def footprint_box(lo, hi, dx, dy, du, dv, m, out):
     """Per-axis box widths out[j] = min(max(|M dp/dx|, |M dp/dy|), 1e30) with dp/dx = dpdu
     du/dx + dpdv dv/dx (float32 inputs taken to float64; NaN propagates)."""
-    fx, fy = dx.reshape(-1)[2 * lo:2 * hi], dy.reshape(-1)[2 * lo:2 * hi]
-    fu, fv = du.reshape(-1)[3 * lo:3 * hi], dv.reshape(-1)[3 * lo:3 * hi]
-    fo = out.reshape(-1)[3 * lo:3 * hi]
+    fx, fy, fu, fv = rows(dx, lo, hi), rows(dy, lo, hi), rows(du, lo, hi), rows(dv, lo, hi)
+    fo = rows(out, lo, hi)
     for j in range(hi - lo):
         x0, x1 = np.float64(fx[2 * j]), np.float64(fx[2 * j + 1])
         y0, y1 = np.float64(fy[2 * j]), np.float64(fy[2 * j + 1])
@@ -102,7 +98,7 @@ def count_bad(lo, hi, a, limit, counts):
     for c in range(lo, hi):
         s = a[c * COUNT_CHUNK:min(a.shape[0], (c + 1) * COUNT_CHUNK)]
         k = 0
-        for j in range(s.shape[0]):  # see copy_flat
+        for j in range(s.shape[0]):
             k += 0 if abs(s[j]) <= limit else 1  # False for NaN too
         counts[c] = k
 
@@ -110,10 +106,7 @@ def count_bad(lo, hi, a, limit, counts):
 @njit(cache=True, nogil=True)
 def copy_flat(lo, hi, src, dst):
     """dst[lo:hi] = src[lo:hi] (float32): a copy split over threads, for the arrays handed
-    to users, whose fresh pages cost more than the copy itself. The loop runs over slices
-    from index 0: an index that may be negative (i from lo) gets numba's wraparound select,
-    which kept this loop (and count_bad's) scalar, 11-12x slower (1 M floats: 1.33 ->
-    0.12 ms, 0.71 -> 0.06 ms)."""
+    to users, whose fresh pages cost more than the copy itself."""
     s, d = src[lo:hi], dst[lo:hi]
     for i in range(s.shape[0]):
         d[i] = s[i]
@@ -202,7 +195,7 @@ def color_ramp(lo, hi, t, pos, col, mode, luma, color, value):
     """Colour of t between sorted stops pos (S,) / col (S, 3) float64, S >= 2; mode 0 linear,
     1 constant, 2 smooth (texgraph.nodes.utility.color_ramp); value = color . luma."""
     s = pos.shape[0]
-    st, sv, sc = t[lo:hi], value[lo:hi], color.reshape(-1)[3 * lo:3 * hi]
+    st, sv, sc = t[lo:hi], value[lo:hi], rows(color, lo, hi)
     for j in range(hi - lo):
         x = np.float64(st[j])
         x = x if x == x else pos[0]
@@ -254,7 +247,7 @@ def wood_rings(lo, hi, q, d, grain, fw, rings, distortion, amount, filtered, out
     samples whose phase is beyond their range (or NaN), as marble does: libm in the loop kept
     it scalar, 4x slower."""
     step = 1 if fw.shape[0] > 1 else 0
-    sq, sd, sg, so = q.reshape(-1)[3 * lo:3 * hi], d[lo:hi], grain[lo:hi], out[lo:hi]
+    sq, sd, sg, so = rows(q, lo, hi), d[lo:hi], grain[lo:hi], out[lo:hi]
     sw = fw[lo:hi] if step else fw
     big = 0
     for j in range(hi - lo):
@@ -286,7 +279,7 @@ def _unit(x, y, z, out, j):
 @njit(cache=True, nogil=True)
 def normalize3(lo, hi, v, out):
     """Unit vectors of v (N, 3) float64 (see ``_unit``)."""
-    fv, fo = v.reshape(-1)[3 * lo:3 * hi], out.reshape(-1)[3 * lo:3 * hi]
+    fv, fo = rows(v, lo, hi), rows(out, lo, hi)
     for j in range(hi - lo):
         _unit(fv[3 * j], fv[3 * j + 1], fv[3 * j + 2], fo, j)
 
@@ -299,7 +292,7 @@ def height_normal(lo, hi, h, step, strength, out):
     n = out.shape[0]
     inc = 1 if step.shape[0] > 1 else 0
     h0, hu, hv = h[lo:hi], h[n + lo:n + hi], h[2 * n + lo:2 * n + hi]
-    st, fo = (step[lo:hi] if inc else step), out.reshape(-1)[3 * lo:3 * hi]
+    st, fo = (step[lo:hi] if inc else step), rows(out, lo, hi)
     for j in range(hi - lo):
         k = strength / st[j * inc]
         c = np.float64(h0[j])

@@ -17,7 +17,8 @@ problems derived from the declarations, not from a list of names:
 
 ``texgraph warmup`` runs it (``make run`` and ``make test`` do, as set-up); ``jobs=2``
 splits the work over two processes, each compiling its share into the shared cache (numba
-writes cache files atomically, so concurrent writers are safe). The kernels only a mesh
+writes cache files atomically, so concurrent writers are safe), with every compilation
+claimed (``kernels.compile_claims``) so that no kernel is compiled by both. The kernels only a mesh
 render uses are lazy (``LAZY_MODULES``): compiled on first use unless ``everything=True``
 (``texgraph warmup --all``). ``bench/compile.py`` measures the per-kernel compile times.
 """
@@ -301,19 +302,60 @@ def _kernel_stats() -> tuple[set[str], set[str], set[str]]:
     return compiled, loaded, reached
 
 
-def _run_share(jobs: list[Job]) -> dict[str, Any]:
-    """Run ``jobs`` here; kernel statistics and failures as plain data (picklable)."""
+def _run_share(jobs: list[Job], defer: bool = False) -> dict[str, Any]:
+    """Run ``jobs`` here; kernel statistics, failures and (with ``defer``, see
+    ``_claim_kernels``) the jobs put off because another process was compiling a kernel
+    they need, as plain data (picklable)."""
     from texgraph.core.engine import Engine
+    from texgraph.kernels import compile_claims
 
     engine = Engine(cache_bytes=8 << 20)
-    failures = []
+    failures, deferred = [], []
     for job in jobs:
+        compile_claims.busy()
+        error = None
         try:
-            run_job(job, engine)
+            with compile_claims.deferring(defer):
+                run_job(job, engine)
         except Exception as e:  # noqa: BLE001  (reported: a warm-up failure only costs speed)
-            failures.append(f"{job.label}: {type(e).__name__}: {e}")
+            error = f"{job.label}: {type(e).__name__}: {e}"
+        if compile_claims.busy():  # numba reports Busy as a typing error: run it again later
+            deferred.append(job)
+        elif error:
+            failures.append(error)
     compiled, loaded, reached = _kernel_stats()
-    return {"compiled": compiled, "loaded": loaded, "reached": reached, "failures": failures}
+    return {"compiled": compiled, "loaded": loaded, "reached": reached, "failures": failures,
+            "deferred": deferred}
+
+
+def _claim_kernels() -> None:
+    """Pool initializer: every kernel compilation of this process claimed
+    (``kernels.compile_claims``), so two processes never compile one kernel at once."""
+    from texgraph.kernels import compile_claims
+
+    compile_claims.install(cached_kernels())
+
+
+def _run_pool(work: list[Job], processes: int) -> list[dict[str, Any]]:
+    """The jobs over ``processes`` spawned processes, one job at a time in ``schedule``
+    order. A job that needs a kernel another process is compiling is put off (deferred)
+    rather than waiting or compiling it too, and run again, waiting for the claims, once
+    every other job has started."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    queue, later, running, shares = list(schedule(work)), [], set(), []
+    ctx = multiprocessing.get_context("spawn")  # no fork of a threaded numba process
+    with ProcessPoolExecutor(processes, mp_context=ctx, initializer=_claim_kernels) as pool:
+        while queue or later or running:
+            while len(running) < processes and (queue or later):
+                job, defer = (queue.pop(0), True) if queue else (later.pop(0), False)
+                running.add(pool.submit(_run_share, [job], defer))
+            done, running = wait(running, return_when=FIRST_COMPLETED)
+            for f in done:
+                shares.append(f.result())
+                later += shares[-1]["deferred"]
+    return shares
 
 
 def warm_up(processes: int = 1, job_list: list[Job] | None = None,
@@ -324,15 +366,7 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None,
     t0 = time.perf_counter()
     work = all_jobs(everything) if job_list is None else job_list
     jobs = max(1, min(int(processes), len(work) or 1))
-    if jobs == 1:
-        shares = [_run_share(work)]
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        ctx = multiprocessing.get_context("spawn")  # no fork of a threaded numba process
-        with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
-            shares = list(pool.map(_run_share, [[j] for j in schedule(work)]))
+    shares = [_run_share(work)] if jobs == 1 else _run_pool(work, jobs)
     report = Report(jobs=len(work))
     reached: set[str] = set()
     for s in shares:
@@ -349,10 +383,9 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None,
 
 def default_jobs() -> int:
     """Processes for ``texgraph warmup``: 2 where the process may use 2 or more cores, else
-    1. Measured (bench/compile.py ``--modes warmup1,warmup2``, 2 cores, medians of 2 cold
-    runs): one process 38.3 s, two 31.6 s. (Before the helpers lost their CPython wrappers
-    and the fractal kernels their 3-D / 4-D twins it was the other way round, 38 s against
-    49 s: each process compiled the same large helpers again.)"""
+    1. Measured (bench/compile.py ``--modes warmup1,warmup2``, 2 cores, medians of 3 cold
+    interleaved rounds): one process 33.0 s, two 23.7 s (31.7 s before compile claims:
+    without them both processes compiled most kernels, the fractal ones among them)."""
     from texgraph.kernels.parallel import threads
 
     return 2 if threads() >= 2 else 1

@@ -1,0 +1,131 @@
+"""Compile claims (texgraph.kernels.compile_claims): processes sharing numba's cache compile
+each kernel once. A process that needs a kernel another one is compiling waits and loads it
+from the cache, or, deferring, gives up at once and names the kernel; the warm-up puts such
+a job off instead of reporting it failed. Real processes and a fresh cache, tiny kernels."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+KERNELS = """
+from numba import njit
+
+@njit(cache=True)
+def f(x):
+    return x + 1
+
+@njit(cache=True)
+def g(x):
+    return f(x) * 2
+"""
+
+CHILD = """
+import json, sys, time
+from pathlib import Path
+sys.path.insert(0, sys.argv[3])
+import texgraph  # noqa: F401  (configures the cache)
+from texgraph.kernels import compile_claims
+import tinyk
+
+role, sync = sys.argv[1], Path(sys.argv[2])
+ks = {"f": tinyk.f, "g": tinyk.g}
+assert compile_claims.install(ks)
+
+def until(name):
+    while not (sync / name).exists():
+        time.sleep(0.01)
+
+out = {}
+if role == "holder":
+    with compile_claims._claim("f"):
+        (sync / "held").touch()
+        until("go")
+        time.sleep(0.3)  # the other process is waiting on the claim by now
+        out["f"] = tinyk.f(1)  # compiled and saved while still claimed
+        out["released_at"] = time.time()
+else:
+    until("held")
+    with compile_claims.deferring():
+        try:
+            tinyk.g(1)
+            out["deferred_error"] = None
+        except Exception as e:
+            out["deferred_error"] = type(e).__name__
+    out["busy"] = compile_claims.busy()
+    out["g_after_busy"] = len(tinyk.g.signatures)
+    (sync / "go").touch()
+    out["g"] = tinyk.g(1)  # waits for the holder, then loads f from the cache
+    out["returned_at"] = time.time()
+for name, d in ks.items():
+    out[name + "_misses"] = sum(d.stats.cache_misses.values())
+    out[name + "_hits"] = sum(d.stats.cache_hits.values())
+print(json.dumps(out))
+"""
+
+
+def _env(tmp_path):
+    return {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+            "PYTHONPATH": str(ROOT)}
+
+
+def test_a_claimed_kernel_is_deferred_then_waited_for_and_loaded_not_compiled(tmp_path):
+    (tmp_path / "mods").mkdir()
+    (tmp_path / "mods" / "tinyk.py").write_text(KERNELS)
+    sync = tmp_path / "sync"
+    sync.mkdir()
+    script = tmp_path / "child.py"
+    script.write_text(CHILD)
+    procs = {role: subprocess.Popen(
+        [sys.executable, str(script), role, str(sync), str(tmp_path / "mods")],
+        env=_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for role in ("holder", "waiter")}
+    res = {}
+    for role, p in procs.items():
+        out, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err[-3000:]
+        res[role] = json.loads(out.strip().splitlines()[-1])
+    holder, waiter = res["holder"], res["waiter"]
+    # deferring: g's compile gave up at f's claim (numba reports it as a typing error of g)
+    assert waiter["deferred_error"] is not None and waiter["busy"] == ["f"], waiter
+    assert waiter["g_after_busy"] == 0
+    # the holder compiled f; the waiter waited for the claim and loaded f from the cache
+    assert holder["f"] == 2 and holder["f_misses"] == 1
+    assert waiter["g"] == 4 and waiter["f_misses"] == 0 and waiter["f_hits"] == 1, waiter
+    assert waiter["returned_at"] >= holder["released_at"] - 0.05
+
+
+SHARE = """
+import fcntl, json, os, sys
+import texgraph  # noqa: F401
+from texgraph import warmup
+from texgraph.kernels import compile_claims
+
+kernels = warmup.cached_kernels()
+assert compile_claims.install(kernels)
+job = next(j for j in warmup.all_jobs() if j.label == "constant defaults")
+# another process compiling everything: a second open file holds each claim
+fds = []
+for name in kernels:
+    fd = os.open(compile_claims.folder() / f"{name}.lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    fds.append(fd)
+first = warmup._run_share([job], defer=True)
+for fd in fds:
+    os.close(fd)
+again = warmup._run_share([job], defer=True)
+print(json.dumps({"first": [len(first["deferred"]), first["failures"]],
+                  "again": [len(again["deferred"]), again["failures"]]}))
+"""
+
+
+def test_the_warm_up_puts_off_a_job_whose_kernel_is_claimed_and_does_not_fail_it(tmp_path):
+    p = subprocess.run([sys.executable, "-c", SHARE], env=_env(tmp_path), cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    res = json.loads(p.stdout.strip().splitlines()[-1])
+    assert res["first"] == [1, []], res  # put off, not failed
+    assert res["again"] == [0, []], res  # claims free: it ran

@@ -1,0 +1,123 @@
+"""Claims on kernel compilations, so that processes sharing numba's cache compile each kernel
+once: the first to need a kernel compiles it, the others load it from the cache.
+
+Why: numba writes its cache atomically, so processes sharing the folder are safe, but each
+one that needs a kernel not yet on disk compiles it, and two processes starting on similar
+work need the same kernels at the same time. Measured in the two-process warm-up on 2 cores
+(before these claims): 50 of the 53 kernels compiled in the first 30 s were compiled by both
+processes, the fractal kernels (10-12 s each) among them, so the second core bought nothing.
+
+``install(dispatchers)`` wraps the ``compile`` method of each numba dispatcher (name ->
+dispatcher). Before compiling a signature it does not hold in memory, a process takes an
+exclusive ``flock`` on ``<cache folder>/claims/<name>.lock`` and keeps it while numba loads
+the signature from the cache or compiles and saves it. When another process holds it, the
+process either waits for it (then loads what the other saved), or, in ``deferring()``, gives
+up at once: the compile raises ``Busy`` (numba reports it as a typing error of the kernel
+being compiled) and ``busy()`` names the kernel, so the caller can do other work first and
+come back. The claim is taken inside numba's compiler lock, so threads of one process never
+wait on each other through it; a kernel already claimed by this process (a nested compile)
+is not claimed again.
+
+No deadlock: a process holding a kernel's claim only claims that kernel's callees (typing a
+call compiles the callee), and the call graph has no cycles. A claim dies with its process
+(the lock is its open file), so a crashed compiler blocks nobody. Where ``fcntl`` or the
+folder is missing, ``install`` does nothing and every process compiles what it needs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no claims
+    fcntl = None  # type: ignore[assignment]
+
+
+class Busy(RuntimeError):
+    """Another process is compiling this kernel (raised only while deferring)."""
+
+
+_held: set[str] = set()
+_busy: list[str] = []
+_defer = [False]
+
+
+def folder() -> Path:
+    """Where the lock files live: ``claims`` in numba's cache folder."""
+    from numba.core import config
+
+    return Path(config.CACHE_DIR) / "claims"
+
+
+@contextlib.contextmanager
+def _claim(name: str) -> Iterator[None]:
+    if name in _held:
+        yield
+        return
+    fd = os.open(folder() / f"{name}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (fcntl.LOCK_NB if _defer[0] else 0))
+        except BlockingIOError:
+            _busy.append(name)
+            raise Busy(f"{name} is being compiled by another process") from None
+        _held.add(name)
+        try:
+            yield
+        finally:
+            _held.discard(name)
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _claimed(name: str, dispatcher):
+    from numba.core import sigutils
+    from numba.core.compiler_lock import global_compiler_lock
+
+    compile_unclaimed = dispatcher.compile
+
+    def compile(sig):
+        args, _ = sigutils.normalize_signature(sig)
+        if tuple(args) in dispatcher.overloads:
+            return compile_unclaimed(sig)
+        with global_compiler_lock, _claim(name):
+            return compile_unclaimed(sig)
+
+    return compile
+
+
+def install(dispatchers: dict) -> bool:
+    """Claim every compilation of these dispatchers (name -> dispatcher) in this process;
+    False (nothing installed) without ``fcntl`` or a writable claims folder."""
+    if fcntl is None:
+        return False
+    try:
+        folder().mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    for name, d in dispatchers.items():
+        if not getattr(d, "_texgraph_claimed", False):
+            d.compile = _claimed(name, d)
+            d._texgraph_claimed = True
+    return True
+
+
+@contextlib.contextmanager
+def deferring(defer: bool = True) -> Iterator[None]:
+    """While inside, a claim held elsewhere raises ``Busy`` instead of waiting."""
+    before, _defer[0] = _defer[0], defer
+    try:
+        yield
+    finally:
+        _defer[0] = before
+
+
+def busy() -> list[str]:
+    """The kernels found claimed elsewhere since the last call (and forget them)."""
+    out = list(_busy)
+    _busy.clear()
+    return out

@@ -54,15 +54,21 @@ def test_lazy_declaration_names_real_kernels_and_only_mesh_jobs_are_left_out():
     assert not any(warmup.lazy(j) for j in default)
 
 
-def test_schedule_is_a_permutation_fbm_then_render_first_and_spreads_node_types():
+def test_schedule_is_a_permutation_fbm_render_and_mesh_first_and_spreads_node_types():
     jobs = warmup.all_jobs(True)
     order = warmup.schedule(jobs)
     assert sorted(j.label for j in order) == sorted(j.label for j in jobs)
     assert order[0].label == "fbm defaults" and order[1].label.startswith("render ")
+    assert warmup.lazy(order[2]) and not warmup.lazy(order[1])
     # then the first round takes one job of every group: no two of the same node type
     groups = {warmup._group(j) for j in jobs}
-    first = [warmup._group(j) for j in order[2:2 + len(groups)]]
+    first = [warmup._group(j) for j in order[3:3 + len(groups)]]
     assert len(set(first)) == len(groups)
+    # without the lazy jobs (the default warm-up) the round starts after two
+    order = warmup.schedule(warmup.all_jobs())
+    groups = {warmup._group(j) for j in warmup.all_jobs()}
+    assert "lazy" not in groups and not any(warmup.lazy(j) for j in order)
+    assert len({warmup._group(j) for j in order[2:2 + len(groups)]}) == len(groups)
 
 
 _LAZY_CHILD = """

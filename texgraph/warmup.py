@@ -229,21 +229,26 @@ def all_jobs(everything: bool = False) -> list[Job]:
 
 
 def _group(job: Job) -> str:
+    if lazy(job):
+        return "lazy"  # the mesh renders: kernels of their own (LAZY_MODULES)
     if job.label.startswith(("render ", "example ")):
         return job.label.split(" ")[0]
     return job.label.split(" ")[0] + " node"  # the node type
 
 
 def schedule(jobs: list[Job]) -> list[Job]:
-    """The order processes take jobs in (one at a time from a shared queue): the first fbm
-    bake (the fractal kernel nearly every job needs), then the first render (the renderer's
-    kernels, the longest to compile, before it needs the fractal kernel), then one job of
-    each group in turn (node type, renders, examples), so that jobs running at the same
-    time rarely need the same kernel not yet in the cache (both processes would compile it)."""
+    """The order processes take jobs in (one at a time from a shared queue): first one job
+    of each family of kernels that takes long to compile -- the first fbm bake (the fractal
+    kernels nearly every job needs), the first render (the renderer's kernels) and the first
+    lazy job (the mesh path's), so that they compile side by side instead of one waiting
+    for the others at the end -- then one job of each group in turn (node type, renders,
+    examples, lazy), so that jobs running at the same time rarely need the same kernel not
+    yet in the cache (``_run_pool`` puts off a job whose kernel the other process is
+    compiling)."""
     groups: dict[str, list[Job]] = {}
     for j in jobs:
         groups.setdefault(_group(j), []).append(j)
-    front = [g[0] for key in ("fbm node", "render") if (g := groups.get(key))]
+    front = [g[0] for key in ("fbm node", "render", "lazy") if (g := groups.get(key))]
     for j in front:
         groups[_group(j)].remove(j)
     rest, queues = [], [g for g in groups.values() if g]

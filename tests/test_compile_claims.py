@@ -129,3 +129,45 @@ def test_the_warm_up_puts_off_a_job_whose_kernel_is_claimed_and_does_not_fail_it
     res = json.loads(p.stdout.strip().splitlines()[-1])
     assert res["first"] == [1, []], res  # put off, not failed
     assert res["again"] == [0, []], res  # claims free: it ran
+
+
+def test_a_claim_that_cannot_be_taken_compiles_unclaimed_instead_of_failing(monkeypatch,
+                                                                             tmp_path):
+    """A vanished or read-only claims folder, or a file system without locks (ENOLCK):
+    the compilation goes ahead unclaimed; a claim held elsewhere while deferring is Busy."""
+    import errno
+    import fcntl
+
+    from texgraph.kernels import compile_claims as cc
+
+    ran = []
+    monkeypatch.setattr(cc, "folder", lambda: tmp_path / "missing" / "claims")
+    with cc._claim("k"):
+        ran.append("no folder")
+    monkeypatch.setattr(cc, "folder", lambda: tmp_path)
+
+    def no_locks(fd, op):
+        raise OSError(errno.ENOLCK, "no locks available")
+
+    with monkeypatch.context() as m:
+        m.setattr(cc.fcntl, "flock", no_locks)
+        with cc._claim("k"):
+            ran.append("no locks")
+    assert ran == ["no folder", "no locks"] and cc._held == set()
+    # held by another open file (as by another process): deferring gives up, naming it
+    fd = os.open(tmp_path / "k.lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    cc.busy()
+    try:
+        with cc.deferring():
+            try:
+                with cc._claim("k"):
+                    ran.append("claimed")
+            except cc.Busy:
+                ran.append("busy")
+    finally:
+        os.close(fd)
+    assert ran[-1] == "busy" and cc.busy() == ["k"]
+    with cc._claim("k"):  # released: taken, and held while inside
+        assert cc._held == {"k"}
+    assert cc._held == set()

@@ -55,23 +55,41 @@ def folder() -> Path:
 
 @contextlib.contextmanager
 def _claim(name: str) -> Iterator[None]:
-    if name in _held:
+    fd = -1 if name in _held else _lock_file(name)
+    if fd < 0:
         yield
         return
-    fd = os.open(folder() / f"{name}.lock", os.O_RDWR | os.O_CREAT, 0o644)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | (fcntl.LOCK_NB if _defer[0] else 0))
-        except BlockingIOError:
-            _busy.append(name)
-            raise Busy(f"{name} is being compiled by another process") from None
-        _held.add(name)
-        try:
+        if _lock(fd, name):
+            _held.add(name)
+            try:
+                yield
+            finally:
+                _held.discard(name)
+        else:
             yield
-        finally:
-            _held.discard(name)
     finally:
         os.close(fd)  # releases the lock
+
+
+def _lock_file(name: str) -> int:
+    try:
+        return os.open(folder() / f"{name}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:  # a read-only or vanished folder: compile unclaimed, never fail
+        return -1
+
+
+def _lock(fd: int, name: str) -> bool:
+    """Take the claim (True), or find no locks on this file system (False: unclaimed);
+    raises Busy while deferring if another process holds it."""
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | (fcntl.LOCK_NB if _defer[0] else 0))
+        return True
+    except BlockingIOError:
+        _busy.append(name)
+        raise Busy(f"{name} is being compiled by another process") from None
+    except OSError:  # ENOLCK and the like
+        return False
 
 
 def _claimed(name: str, dispatcher):

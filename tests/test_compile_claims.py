@@ -36,7 +36,9 @@ ks = {"f": tinyk.f, "g": tinyk.g}
 assert compile_claims.install(ks)
 
 def until(name):
+    deadline = time.monotonic() + 120
     while not (sync / name).exists():
+        assert time.monotonic() < deadline, f"the other process never wrote {name}"
         time.sleep(0.01)
 
 out = {}
@@ -55,7 +57,7 @@ else:
             out["deferred_error"] = None
         except Exception as e:
             out["deferred_error"] = type(e).__name__
-    out["busy"] = compile_claims.busy()
+    out["busy"] = sorted(set(compile_claims.busy()))  # numba may retry a failing call
     out["g_after_busy"] = len(tinyk.g.signatures)
     (sync / "go").touch()
     out["g"] = tinyk.g(1)  # waits for the holder, then loads f from the cache
@@ -84,10 +86,14 @@ def test_a_claimed_kernel_is_deferred_then_waited_for_and_loaded_not_compiled(tm
         env=_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for role in ("holder", "waiter")}
     res = {}
-    for role, p in procs.items():
-        out, err = p.communicate(timeout=300)
-        assert p.returncode == 0, err[-3000:]
-        res[role] = json.loads(out.strip().splitlines()[-1])
+    try:
+        for role, p in procs.items():
+            out, err = p.communicate(timeout=300)
+            assert p.returncode == 0, err[-3000:]
+            res[role] = json.loads(out.strip().splitlines()[-1])
+    finally:
+        for p in procs.values():
+            p.kill()
     holder, waiter = res["holder"], res["waiter"]
     # deferring: g's compile gave up at f's claim (numba reports it as a typing error of g)
     assert waiter["deferred_error"] is not None and waiter["busy"] == ["f"], waiter
@@ -165,9 +171,62 @@ def test_a_claim_that_cannot_be_taken_compiles_unclaimed_instead_of_failing(monk
                     ran.append("claimed")
             except cc.Busy:
                 ran.append("busy")
+        assert ran[-1] == "busy" and cc.busy() == ["k"]
+        # waiting: a holder that never lets go (stopped, hung) is waited for WAIT_S, then
+        # the compilation goes ahead unclaimed
+        monkeypatch.setattr(cc, "WAIT_S", 0.2)
+        with cc._claim("k"):
+            ran.append("unclaimed after the wait")
+            assert cc._held == set()
     finally:
         os.close(fd)
-    assert ran[-1] == "busy" and cc.busy() == ["k"]
+    assert ran[-1] == "unclaimed after the wait" and cc.busy() == []
     with cc._claim("k"):  # released: taken, and held while inside
         assert cc._held == {"k"}
     assert cc._held == set()
+
+
+POOL = """
+import fcntl, json, os, sys, threading
+import concurrent.futures as cf
+from texgraph import warmup
+from texgraph.kernels import compile_claims
+
+if __name__ == "__main__":
+    kernels = warmup.cached_kernels()
+    compile_claims.folder().mkdir(parents=True, exist_ok=True)
+    jobs = [j for j in warmup.all_jobs() if j.label in ("checker defaults", "bricks defaults")]
+    fds = []  # another process compiling everything: each claim held by this process
+    for name in kernels:
+        fd = os.open(compile_claims.folder() / f"{name}.lock", os.O_RDONLY | os.O_CREAT)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        fds.append(fd)
+    real_wait = cf.wait
+
+    def wait(fs, **kw):  # the claims end once a job came back put off
+        done, rest = real_wait(fs, **kw)
+        if fds and any(f.result()["deferred"] for f in done):
+            while fds:
+                os.close(fds.pop())
+        return done, rest
+
+    cf.wait = wait
+    r = warmup.warm_up(2, job_list=jobs)
+    print(json.dumps({"failures": r.failures, "deferred": r.deferred,
+                      "compiled": sorted(r.compiled), "released": not fds}))
+"""
+
+
+def test_the_warm_up_pool_reruns_put_off_jobs_after_the_claims_end(tmp_path):
+    """Two processes, every claim held elsewhere at the start: the jobs come back put off
+    (not failed), run again once the claims end, and compile what each needs."""
+    script = tmp_path / "pool.py"
+    script.write_text(POOL)
+    p = subprocess.run([sys.executable, str(script)], env=_env(tmp_path), cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    res = json.loads(p.stdout.strip().splitlines()[-1])
+    assert res["failures"] == [] and res["released"], res
+    assert res["deferred"] and set(res["deferred"]) <= {"checker defaults", "bricks defaults"}
+    # each job really ran (a dropped one would leave its own kernel uncompiled)
+    assert {"kernels.pattern.checker3", "kernels.pattern.bricks"} <= set(res["compiled"]), res

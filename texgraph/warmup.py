@@ -52,8 +52,10 @@ class Job:
 
 @dataclass
 class Report:
-    """What a warm-up did: seconds, jobs run, kernels compiled (cache misses) and loaded
-    (cache hits), kernels no job reached, and the jobs that failed (label: error)."""
+    """What a warm-up did: seconds, jobs run, kernels compiled (cache misses: numba counts
+    one before compiling, so a compilation cut short by a claim counts too) and loaded
+    (cache hits), kernels no job reached, the jobs that failed (label: error) and those put
+    off while another process compiled a kernel they need (labels; each ran again)."""
 
     seconds: float = 0.0
     jobs: int = 0
@@ -61,11 +63,13 @@ class Report:
     loaded: set[str] = field(default_factory=set)
     unreached: set[str] = field(default_factory=set)
     failures: list[str] = field(default_factory=list)
+    deferred: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {"seconds": round(self.seconds, 3), "jobs": self.jobs,
                 "compiled": sorted(self.compiled), "loaded": sorted(self.loaded),
-                "unreached": sorted(self.unreached), "failures": list(self.failures)}
+                "unreached": sorted(self.unreached), "failures": list(self.failures),
+                "deferred": list(self.deferred)}
 
 
 def _images() -> list[str]:
@@ -338,28 +342,40 @@ def _claim_kernels() -> None:
     (``kernels.compile_claims``), so two processes never compile one kernel at once."""
     from texgraph.kernels import compile_claims
 
-    compile_claims.install(cached_kernels())
+    try:
+        compile_claims.install(cached_kernels())
+    except Exception:  # noqa: BLE001  (the claims only save time: compile unclaimed)
+        pass
 
 
 def _run_pool(work: list[Job], processes: int) -> list[dict[str, Any]]:
     """The jobs over ``processes`` spawned processes, one job at a time in ``schedule``
     order. A job that needs a kernel another process is compiling is put off (deferred)
     rather than waiting or compiling it too, and run again, waiting for the claims, once
-    every other job has started."""
+    every other job has started. A process that dies (a crash in a compiler) fails the jobs
+    it and the queue still held, with that reason, instead of the warm-up."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
-    queue, later, running, shares = list(schedule(work)), [], set(), []
+    queue, later, running, shares = list(schedule(work)), [], {}, []
     ctx = multiprocessing.get_context("spawn")  # no fork of a threaded numba process
     with ProcessPoolExecutor(processes, mp_context=ctx, initializer=_claim_kernels) as pool:
-        while queue or later or running:
-            while len(running) < processes and (queue or later):
-                job, defer = (queue.pop(0), True) if queue else (later.pop(0), False)
-                running.add(pool.submit(_run_share, [job], defer))
-            done, running = wait(running, return_when=FIRST_COMPLETED)
-            for f in done:
-                shares.append(f.result())
-                later += shares[-1]["deferred"]
+        try:
+            while queue or later or running:
+                while len(running) < processes and (queue or later):
+                    job, defer = (queue.pop(0), True) if queue else (later.pop(0), False)
+                    running[pool.submit(_run_share, [job], defer)] = job
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for f in done:
+                    running.pop(f)
+                    shares.append(f.result())
+                    later += shares[-1]["deferred"]
+        except BrokenProcessPool as e:
+            lost = [*running.values(), *queue, *later]
+            shares.append({"compiled": set(), "loaded": set(), "reached": set(),
+                           "deferred": [], "failures": [f"{j.label}: {type(e).__name__}: {e}"
+                                                        for j in lost]})
     return shares
 
 
@@ -379,6 +395,7 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None,
         report.loaded |= s["loaded"]
         reached |= s["reached"]
         report.failures += s["failures"]
+        report.deferred += [j.label for j in s["deferred"]]
     report.unreached = set(cached_kernels()) - reached
     if job_list is None and not everything:
         report.unreached -= lazy_kernels()

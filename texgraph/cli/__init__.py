@@ -211,7 +211,9 @@ def cmd_warmup(args, out: Output) -> int:
                        everything=args.all)
     out.say(f"warm-up: {report.jobs} jobs in {report.seconds:.1f} s on {jobs} process(es): "
             f"{len(report.compiled)} kernels compiled, {len(report.loaded)} loaded from "
-            f"{cache_dir()}")
+            f"{cache_dir()}"
+            + (f"; {len(report.deferred)} job(s) put off while the other process compiled a "
+               "kernel they need, then run" if report.deferred else ""))
     for f in report.failures:
         out.warn(f"warm-up job {f}")
     if report.unreached:

@@ -20,14 +20,24 @@ is not claimed again.
 
 No deadlock: a process holding a kernel's claim only claims that kernel's callees (typing a
 call compiles the callee), and the call graph has no cycles. A claim dies with its process
-(the lock is its open file), so a crashed compiler blocks nobody. Where ``fcntl`` or the
-folder is missing, ``install`` does nothing and every process compiles what it needs.
+(the lock is its open file), so a crashed compiler blocks nobody; a stopped or hung one
+blocks a waiter for at most ``WAIT_S``, after which the waiter compiles unclaimed. A claim
+that cannot be taken at all (no ``fcntl``, a vanished or read-only folder, a file system
+without locks) never fails a compilation: it goes ahead unclaimed.
+
+A claim is per kernel, not per signature, and is held while loading too: it also keeps two
+processes from rewriting one kernel's cache index at once, at the price of an occasional
+put-off job where the other process was only loading the kernel or compiling another
+signature of it. The state here (claims held, kernels found busy, the deferring flag) is
+the process's, not a thread's: the wrapper takes numba's compiler lock first, so one
+thread at a time uses it.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -35,6 +45,10 @@ try:
     import fcntl
 except ImportError:  # not POSIX: no claims
     fcntl = None  # type: ignore[assignment]
+
+
+WAIT_S = 120.0  # longest wait for another process's claim (a cold fractal kernel: ~15 s)
+_POLL_S = 0.02
 
 
 class Busy(RuntimeError):
@@ -74,22 +88,29 @@ def _claim(name: str) -> Iterator[None]:
 
 def _lock_file(name: str) -> int:
     try:
-        return os.open(folder() / f"{name}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+        return os.open(folder() / f"{name}.lock", os.O_RDONLY | os.O_CREAT, 0o666)
     except OSError:  # a read-only or vanished folder: compile unclaimed, never fail
         return -1
 
 
 def _lock(fd: int, name: str) -> bool:
-    """Take the claim (True), or find no locks on this file system (False: unclaimed);
-    raises Busy while deferring if another process holds it."""
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | (fcntl.LOCK_NB if _defer[0] else 0))
-        return True
-    except BlockingIOError:
-        _busy.append(name)
-        raise Busy(f"{name} is being compiled by another process") from None
-    except OSError:  # ENOLCK and the like
-        return False
+    """Take the claim (True), or go on unclaimed (False): no locks on this file system, or
+    another process held it for ``WAIT_S``. Raises Busy at once, while deferring, if another
+    process holds it."""
+    deadline = time.monotonic() + WAIT_S
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if _defer[0]:
+                _busy.append(name)
+                raise Busy(f"{name} is being compiled by another process") from None
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(_POLL_S)
+        except OSError:  # ENOLCK and the like
+            return False
 
 
 def _claimed(name: str, dispatcher):

@@ -57,7 +57,8 @@ class Settings(BaseModel):
                           "samples x sum of node weights (see docs/service.md)")
     max_memory: int = Field(3 << 30, ge=1, description="memory estimate per request, bytes: "
                             "samples x node output bytes (see docs/service.md)")
-    timeout_s: float = Field(30.0, gt=0, description="time budget of one bake/render")
+    timeout_s: float = Field(30.0, gt=0, description="time budget of one bake/render "
+                             "(kernel compilation not counted)")
     max_concurrent: int = Field(default_factory=threads, ge=1,
                                 description="bakes/renders running at once (default: cores)")
     max_queue: int = Field(16, ge=0, description="bakes/renders waiting for a worker")

@@ -5,7 +5,9 @@
 ``max_queue`` more waiting; beyond that a request is refused at once with 503. A plain-def
 handler submits its job and waits ``timeout_s``: a job still queued then is cancelled (503),
 a running one is answered with 504 while it finishes in the background, still holding its
-worker, so overruns cannot pile up past the bound. The texgraph kernels split their own
+worker, so overruns cannot pile up past the bound. Kernel compilation does not count against
+the budget (server/compile_clock.py): while the process compiles, a job's deadline moves by
+the compile seconds, up to ``MAX_COMPILE_GRACE_S``. The texgraph kernels split their own
 loops over texgraph.kernels.parallel's shared, core-sized pool.
 """
 
@@ -26,6 +28,7 @@ from texgraph.core.errors import Problem
 from .errors import ApiError
 
 log = logging.getLogger("texgraph.server")
+MAX_COMPILE_GRACE_S = 600.0  # every kernel from cold takes well under this
 
 
 CLIENT: contextvars.ContextVar[str] = contextvars.ContextVar("texgraph_client", default="")
@@ -40,8 +43,15 @@ class WorkPool:
     global: ``workers + max_queue`` jobs running or queued, then 503."""
 
     def __init__(self, workers: int, max_queue: int, timeout_s: float,
-                 per_client: int | None = None):
+                 per_client: int | None = None,
+                 compile_seconds: Callable[[], float] | None = None):
         self.workers, self.max_queue, self.timeout_s = workers, max_queue, timeout_s
+        if compile_seconds is None:
+            from . import compile_clock
+
+            compile_clock.install()
+            compile_seconds = compile_clock.seconds
+        self.compile_seconds = compile_seconds  # not counted against timeout_s
         self.per_client = per_client or max(1, workers - 1)
         self._slots = threading.BoundedSemaphore(workers + max_queue)
         self._lock = threading.Lock()
@@ -80,7 +90,7 @@ class WorkPool:
             self._queues.setdefault(CLIENT.get(), deque()).append((fut, job))
             self._cv.notify()
         try:
-            result = fut.result(timeout=timeout)
+            result = self._wait(fut, submitted, timeout)
         except FutureTimeout:
             if fut.cancel():
                 raise ApiError(503, "server busy", Problem(None, None, (
@@ -92,6 +102,19 @@ class WorkPool:
                 f"the work took longer than the limit timeout_s = {timeout:g} s; use a "
                 "smaller size or a simpler graph"))) from None
         return result, (started[0] - submitted) if started else 0.0
+
+    def _wait(self, fut: Future, submitted: float, timeout: float) -> Any:
+        """``fut``'s result within ``timeout`` seconds of ``submitted`` plus the seconds the
+        process spent compiling kernels meanwhile (at most MAX_COMPILE_GRACE_S)."""
+        c0 = self.compile_seconds()
+        while True:
+            grace = min(self.compile_seconds() - c0, MAX_COMPILE_GRACE_S)
+            left = submitted + timeout + grace - time.perf_counter()
+            try:  # at least a short wait: no spinning while a compilation runs on
+                return fut.result(timeout=max(left, 0.05))
+            except FutureTimeout:
+                if min(self.compile_seconds() - c0, MAX_COMPILE_GRACE_S) <= grace:
+                    raise  # no compilation since: the budget is spent
 
     def _start_threads(self) -> None:
         """Workers, started on first use and again after a shutdown (app restarts); under

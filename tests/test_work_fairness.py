@@ -135,3 +135,64 @@ def test_the_client_is_the_requests_address():
     with TestClient(base_url=LOOPBACK, app=app, client=("127.0.0.1", 5001)) as c:
         c.post("/api/bake", json={"graph": graph, "width": 4, "height": 4, "format": "json"})
     assert seen[-1] == "127.0.0.1:5001"
+
+
+def test_kernel_compilation_does_not_count_against_the_time_budget():
+    """A job that compiles a fresh numba function takes longer than its 20 ms budget, and
+    is answered (its compile seconds move the deadline); the same overrun without any
+    compilation is a 504. The clock is server/compile_clock.py's, on numba's events."""
+    from numba import njit
+
+    from server import compile_clock
+
+    pool = WorkPool(1, 1, 0.02)
+
+    def series(n):
+        s = 0.0
+        for i in range(n):
+            s += (i % 7) * 0.5 if i % 3 else i ** 0.5
+        return s
+
+    def compiles():
+        return njit(series)(10)  # a new dispatcher each call: numba compiles it (no cache)
+
+    c0 = compile_clock.seconds()
+    t0 = time.perf_counter()
+    value, _ = pool.run(compiles)
+    took = time.perf_counter() - t0
+    assert value == pytest.approx(series(10), rel=1e-12)
+    compiled = compile_clock.seconds() - c0
+    assert compiled > 0.02 and took > 0.02, (compiled, took)  # really over the budget
+    with pytest.raises(ApiError) as e:
+        pool.run(lambda: time.sleep(0.3))
+    assert e.value.status == 504
+    pool.shutdown()
+
+
+def test_the_compile_grace_is_bounded_and_only_while_compiling(monkeypatch):
+    """A fake compile clock: seconds compiled during the job extend its deadline, seconds
+    compiled before it do not, and the grace stops at MAX_COMPILE_GRACE_S."""
+    import server.work as work
+
+    clock = {"s": 100.0}  # 100 compile seconds before the jobs: no grace from those
+    pool = WorkPool(1, 1, 0.05, compile_seconds=lambda: clock["s"])
+
+    def compiling_for(seconds, wall):
+        def job():
+            t_end = time.perf_counter() + wall
+            while time.perf_counter() < t_end:
+                clock["s"] += seconds * 0.01 / wall
+                time.sleep(0.01)
+            return "done"
+        return job
+
+    assert pool.run(compiling_for(0.4, 0.4))[0] == "done"  # 0.4 s compiling: answered
+    with pytest.raises(ApiError) as e:
+        pool.run(lambda: time.sleep(0.3))  # no compilation: 504
+    assert e.value.status == 504
+    time.sleep(0.3)  # the overrun finishes
+    monkeypatch.setattr(work, "MAX_COMPILE_GRACE_S", 0.1)
+    with pytest.raises(ApiError) as e:
+        pool.run(compiling_for(0.6, 0.6))  # compiling, but past the grace's bound
+    assert e.value.status == 504
+    pool.shutdown()

@@ -10,9 +10,11 @@ each answer, per run, and the median; the target is the first preview within 3 s
 
 ``--cold`` points TEXGRAPH_CACHE_DIR at a fresh folder (nothing compiled: what a user would
 see without set-up's `texgraph warmup`). ``--make`` runs `make run` in ``<repo>`` instead
-(set-up included, port 8000), as a user on a clean clone would.
+(set-up included, port 8000), as a user on a clean clone would. ``--ab NAME=VALUE`` runs
+each round twice, as is and with that environment variable (e.g. a service setting,
+``TEXGRAPH_WARMUP_HELPER=0``), interleaved, and reports both.
 
-    python bench/first_preview.py [--repo DIR] [--runs 3] [--cold | --make]
+    python bench/first_preview.py [--repo DIR] [--runs 3] [--cold | --make] [--ab NAME=VALUE]
 """
 
 from __future__ import annotations
@@ -51,9 +53,10 @@ def _listening(port: int) -> bool:
         return False
 
 
-def one_run(repo: Path, cache_dir: str | None, make: bool = False) -> dict[str, float]:
+def one_run(repo: Path, cache_dir: str | None, make: bool = False,
+            extra: dict[str, str] | None = None) -> dict[str, float]:
     port = 8000 if make else free_port()
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | (extra or {})
     if cache_dir:
         env["TEXGRAPH_CACHE_DIR"] = cache_dir
     cmd = ["make", "run"] if make else [str(repo / ".venv" / "bin" / "texgraph"), "serve",
@@ -97,22 +100,34 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--cold", action="store_true", help="fresh kernel cache for every run")
     ap.add_argument("--make", action="store_true", help="start the service with `make run`")
+    ap.add_argument("--ab", metavar="NAME=VALUE",
+                    help="also run every round with this environment variable, interleaved")
     args = ap.parse_args()
-    rows = []
+    variants: dict[str, dict[str, str]] = {"as is": {}}
+    if args.ab:
+        name, _, value = args.ab.partition("=")
+        variants[args.ab] = {name: value}
+    rows: dict[str, list[dict]] = {v: [] for v in variants}
     for _ in range(args.runs):
-        with tempfile.TemporaryDirectory() as tmp:
-            rows.append(one_run(args.repo.resolve(), tmp if args.cold else None, args.make))
+        for label, extra in variants.items():
+            with tempfile.TemporaryDirectory() as tmp:
+                rows[label].append(one_run(args.repo.resolve(), tmp if args.cold else None,
+                                           args.make, extra))
     how = "make run" if args.make else "cold kernel cache" if args.cold else "warm kernel cache"
-    print(f"first preview of {rows[0]['example']!r} ({how}, {args.repo})")
-    print("| run | start -> listening s | listening -> preview s | listening -> thumbnails s |")
-    print("|---|---|---|---|")
-    for k, r in enumerate(rows, 1):
-        print(f"| {k} | {r['start_to_listen']:.2f} | {r['render']:.2f} | {r['bake']:.2f} |")
-    med = statistics.median(r["render"] for r in rows)
-    print(f"| median | {statistics.median(r['start_to_listen'] for r in rows):.2f} | {med:.2f} "
-          f"| {statistics.median(r['bake'] for r in rows):.2f} |")
+    met = True
+    for label, rs in rows.items():
+        print(f"first preview of {rs[0]['example']!r} ({how}, {args.repo}, {label})")
+        print("| run | start -> listening s | listening -> preview s | "
+              "listening -> thumbnails s |")
+        print("|---|---|---|---|")
+        for k, r in enumerate(rs, 1):
+            print(f"| {k} | {r['start_to_listen']:.2f} | {r['render']:.2f} | {r['bake']:.2f} |")
+        med = statistics.median(r["render"] for r in rs)
+        met = met and med <= TARGET_S
+        print(f"| median | {statistics.median(r['start_to_listen'] for r in rs):.2f} | "
+              f"{med:.2f} | {statistics.median(r['bake'] for r in rs):.2f} |\n")
     print(f"target: first preview within {TARGET_S:g} s of listening: "
-          f"{'met' if med <= TARGET_S else 'NOT met'}")
+          f"{'met' if met else 'NOT met'}")
     return 0
 
 

@@ -37,7 +37,7 @@ class Service:
         self.engine = Engine(cache_bytes=settings.cache_bytes)
         self.pool = WorkPool(settings.max_concurrent, settings.max_queue, settings.timeout_s,
                              settings.max_per_client)
-        self.warmup = Warmup()
+        self.warmup = Warmup(helper=settings.warmup_helper)
         self.workspace = Workspace(settings.workspace) if settings.workspace else None
         self.assets = assets_of(self.workspace) if self.workspace else None  # its assets/
         if self.workspace is not None:

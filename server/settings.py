@@ -66,6 +66,9 @@ class Settings(BaseModel):
                                        "(address) runs at once; clients take turns for the "
                                        "workers (default: max_concurrent - 1, at least 1)")
     warmup: bool = Field(True, description="compile the kernels in the background at start")
+    warmup_helper: bool = Field(True, description="on a cold kernel cache, the background "
+                                "warm-up compiles in a helper process beside the service "
+                                "(the first preview's kernels compile on both cores)")
     check_host: bool = Field(True, description="refuse requests whose Host is not a loopback "
                              "name/address or in allow_hosts (DNS rebinding; texgraph serve "
                              "turns it off when bound beyond loopback, where the token "

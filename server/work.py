@@ -177,12 +177,22 @@ class WorkPool:
 
 class Warmup:
     """Compiles (or loads from numba's cache) the kernels in a daemon thread at start-up by
-    baking and rendering a tiny example, so the first user request does not pay for it."""
+    baking and rendering the examples at 8 x 8, so the first user request does not pay for
+    it. On a cold cache (under ``COLD`` of the kernels cached: an install without ``texgraph
+    warmup``) a spawned helper process first compiles them beside this one, which serves the
+    page's first requests meanwhile: each compilation in either process is claimed
+    (texgraph.kernels.compile_claims), so a kernel one of them is compiling, the other waits
+    for and loads, and the two cores compile different kernels. ``helper`` holds the
+    helper's report (texgraph.warmup.Report.to_dict) when it ran."""
 
-    def __init__(self):
+    COLD = 0.5
+
+    def __init__(self, helper: bool = True):
         self.done = threading.Event()
         self.seconds: float | None = None
         self.error: str | None = None
+        self.use_helper = helper
+        self.helper: dict | None = None
 
     def start(self, graphs: dict[str, dict]) -> threading.Thread | None:
         """Warm up on ``graphs`` (name -> data: the examples, first the one the editor opens
@@ -202,6 +212,7 @@ class Warmup:
         t0 = time.perf_counter()
         engine = Engine(cache_bytes=8 << 20)  # private: keeps the shared cache clean
         try:
+            self._helper(graph_jobs(graphs))
             for job in graph_jobs(graphs):
                 try:
                     run_job(job, engine)
@@ -212,3 +223,22 @@ class Warmup:
             log.info("warm-up of %d graphs finished in %.1f s", len(graphs), self.seconds)
         finally:
             self.done.set()
+
+    def _helper(self, jobs: list) -> None:
+        """On a cold cache, the jobs compiled by a spawned helper, this process's own
+        compilations claimed from now on (a claim only costs a lock file per compilation)."""
+        from texgraph import warmup
+        from texgraph.kernels import compile_claims
+
+        if not self.use_helper or warmup.cache_coverage() >= self.COLD:
+            return
+        if not compile_claims.install(warmup.cached_kernels()):
+            return  # unclaimed, both processes would compile the same kernels
+        try:
+            report = warmup.warm_up(1, job_list=jobs, spawn=True)
+        except Exception as e:  # noqa: BLE001  (the in-process pass compiles what is left)
+            log.warning("warm-up helper failed: %s: %s", type(e).__name__, e)
+            return
+        self.helper = report.to_dict()
+        log.info("warm-up helper compiled %d kernels in %.1f s", len(report.compiled),
+                 report.seconds)

@@ -74,6 +74,17 @@ def _env(tmp_path):
             "PYTHONPATH": str(ROOT)}
 
 
+def _run_script(tmp_path, text: str) -> dict:
+    """``text`` run as a script (spawned pools need a main module) on a fresh cache; the
+    JSON of its last line."""
+    script = tmp_path / "script.py"
+    script.write_text(text)
+    p = subprocess.run([sys.executable, str(script)], env=_env(tmp_path), cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
 def test_a_claimed_kernel_is_deferred_then_waited_for_and_loaded_not_compiled(tmp_path):
     (tmp_path / "mods").mkdir()
     (tmp_path / "mods" / "tinyk.py").write_text(KERNELS)
@@ -119,10 +130,10 @@ for name in kernels:
     fd = os.open(compile_claims.folder() / f"{name}.lock", os.O_RDWR | os.O_CREAT)
     fcntl.flock(fd, fcntl.LOCK_EX)
     fds.append(fd)
-first = warmup._run_share([job], defer=True)
+first = warmup.run_share([job], defer=True)
 for fd in fds:
     os.close(fd)
-again = warmup._run_share([job], defer=True)
+again = warmup.run_share([job], defer=True)
 print(json.dumps({"first": [len(first["deferred"]), first["failures"]],
                   "again": [len(again["deferred"]), again["failures"]]}))
 """
@@ -220,13 +231,42 @@ if __name__ == "__main__":
 def test_the_warm_up_pool_reruns_put_off_jobs_after_the_claims_end(tmp_path):
     """Two processes, every claim held elsewhere at the start: the jobs come back put off
     (not failed), run again once the claims end, and compile what each needs."""
-    script = tmp_path / "pool.py"
-    script.write_text(POOL)
-    p = subprocess.run([sys.executable, str(script)], env=_env(tmp_path), cwd=ROOT,
-                       capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, p.stderr[-3000:]
-    res = json.loads(p.stdout.strip().splitlines()[-1])
+    res = _run_script(tmp_path, POOL)
     assert res["failures"] == [] and res["released"], res
     assert res["deferred"] and set(res["deferred"]) <= {"checker defaults", "bricks defaults"}
     # each job really ran (a dropped one would leave its own kernel uncompiled)
     assert {"kernels.pattern.checker3", "kernels.pattern.bricks"} <= set(res["compiled"]), res
+
+
+HELPER = """
+import json
+from texgraph import warmup
+from server.work import Warmup
+
+graph = {"texgraph": 1, "outputs": {"diffuse": "c.color"},
+         "nodes": {"c": {"type": "constant", "params": {"color": [0.5, 0.2, 0.1]}}}}
+if __name__ == "__main__":
+    before = warmup.cache_coverage()
+    w = Warmup()
+    w.start({"c": graph}).join()
+    ks = warmup.cached_kernels()
+    here = {n: (sum(d.stats.cache_misses.values()), sum(d.stats.cache_hits.values()))
+            for n, d in ks.items() if d.signatures}
+    print(json.dumps({"before": before, "after": warmup.cache_coverage(), "helper": w.helper,
+                      "error": w.error, "here": here}))
+"""
+
+
+def test_a_cold_service_warm_up_compiles_in_a_helper_and_loads_here(tmp_path):
+    """The service's warm-up on a cold cache: a spawned helper compiles the graphs' kernels
+    and this process loads every one of them from the cache (compiling none itself)."""
+    res = _run_script(tmp_path, HELPER)
+    assert res["before"] == 0.0 and res["after"] > 0.0 and res["error"] is None, res
+    helper = res["helper"]
+    assert helper is not None and helper["failures"] == [] and helper["compiled"], res
+    # every kernel this process called, the helper had compiled: loaded here, not compiled
+    # (the helpers only inlined into them are never loaded on their own)
+    assert "renderer.tonemap.finish_srgb8_kernel" in res["here"]
+    assert set(res["here"]) <= set(helper["compiled"]), res
+    for name, (misses, hits) in res["here"].items():
+        assert misses == 0 and hits > 0, (name, misses, hits)

@@ -42,6 +42,11 @@ def test_every_cached_kernel_is_reached_and_no_job_fails(report, report_all):
     assert report_all.jobs > report.jobs == len(warmup.all_jobs())
 
 
+def test_cache_coverage_is_full_after_the_warm_up(report):
+    # (0.0 on a fresh cache: tests/test_compile_claims.py, the service's helper)
+    assert warmup.cache_coverage() == 1.0
+
+
 def test_lazy_declaration_names_real_kernels_and_only_mesh_jobs_are_left_out():
     lazy = warmup.lazy_kernels()
     for module in warmup.LAZY_MODULES:  # a stale entry (module renamed, kernels moved) fails

@@ -26,28 +26,22 @@ render uses are lazy (``LAZY_MODULES``): compiled on first use unless ``everythi
 from __future__ import annotations
 
 import base64
-import functools
 import os
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-SIZE = 8
+from texgraph.warmup_pool import (  # noqa: F401  (Job, run_job, cached_kernels: public here)
+    SIZE,
+    Job,
+    cached_kernels,
+    run_job,
+    run_pool,
+    run_share,
+)
+
 CHANNEL_FOR = {"float": "height", "color": "diffuse", "vector": "normal"}
-
-
-@dataclass(frozen=True)
-class Job:
-    """One small bake or render. ``label`` says what it covers (shown on failure)."""
-
-    label: str
-    graph: dict
-    render: bool = False
-    scene: dict | None = None
-    time: float = 0.0
-    output: str = "srgb8"
-    supersample: int = 1
 
 
 @dataclass
@@ -247,7 +241,7 @@ def schedule(jobs: list[Job]) -> list[Job]:
     lazy job (the mesh path's), so that they compile side by side instead of one waiting
     for the others at the end -- then one job of each group in turn (node type, renders,
     examples, lazy), so that jobs running at the same time rarely need the same kernel not
-    yet in the cache (``_run_pool`` puts off a job whose kernel the other process is
+    yet in the cache (``warmup_pool.run_pool`` puts off a job whose kernel the other process is
     compiling)."""
     groups: dict[str, list[Job]] = {}
     for j in jobs:
@@ -262,132 +256,26 @@ def schedule(jobs: list[Job]) -> list[Job]:
     return front + rest
 
 
-def run_job(job: Job, engine) -> None:
-    from texgraph import api
-
-    graph = api.load(job.graph)
-    if job.render:
-        api.render(graph, job.scene, SIZE, SIZE, job.time, job.output,
-                   supersample=job.supersample, engine=engine)
-    else:
-        api.bake(graph, SIZE, SIZE, job.time, engine=engine)
-
-
-@functools.lru_cache(maxsize=1)
-def cached_kernels() -> dict[str, Any]:
-    """``module.function`` -> dispatcher for every ``cache=True`` numba kernel of texgraph
-    (importing every kernel-holding module first; found once per process)."""
-    import importlib
-    import pkgutil
-
-    from numba.core.registry import CPUDispatcher
-
-    import texgraph
-
-    out = {}
-    for info in pkgutil.walk_packages(texgraph.__path__, "texgraph."):
-        if info.name.split(".")[-1] in ("cli", "__main__"):
-            continue
-        module = importlib.import_module(info.name)
-        for name, obj in vars(module).items():
-            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == module.__name__ \
-                    and type(obj._cache).__name__ != "NullCache":
-                out[f"{module.__name__.removeprefix('texgraph.')}.{name}"] = obj
-    return out
-
-
-def _kernel_stats() -> tuple[set[str], set[str], set[str]]:
-    """(compiled, loaded, reached) kernel names in this process so far. A kernel is reached
-    when it holds a signature here or has a cache index on disk: a helper called only from
-    other kernels is compiled into them, and a warm run never loads it by itself."""
-    compiled, loaded, reached = set(), set(), set()
-    for name, d in cached_kernels().items():
-        if sum(d.stats.cache_misses.values()):
-            compiled.add(name)
-        if sum(d.stats.cache_hits.values()):
-            loaded.add(name)
-        if d.signatures or os.path.exists(d._cache._cache_file._index_path):
-            reached.add(name)
-    return compiled, loaded, reached
-
-
-def _run_share(jobs: list[Job], defer: bool = False) -> dict[str, Any]:
-    """Run ``jobs`` here; kernel statistics, failures and (with ``defer``, see
-    ``_claim_kernels``) the jobs put off because another process was compiling a kernel
-    they need, as plain data (picklable)."""
-    from texgraph.core.engine import Engine
-    from texgraph.kernels import compile_claims
-
-    engine = Engine(cache_bytes=8 << 20)
-    failures, deferred = [], []
-    for job in jobs:
-        compile_claims.busy()
-        error = None
-        try:
-            with compile_claims.deferring(defer):
-                run_job(job, engine)
-        except Exception as e:  # noqa: BLE001  (reported: a warm-up failure only costs speed)
-            error = f"{job.label}: {type(e).__name__}: {e}"
-        if compile_claims.busy():  # numba reports Busy as a typing error: run it again later
-            deferred.append(job)
-        elif error:
-            failures.append(error)
-    compiled, loaded, reached = _kernel_stats()
-    return {"compiled": compiled, "loaded": loaded, "reached": reached, "failures": failures,
-            "deferred": deferred}
-
-
-def _claim_kernels() -> None:
-    """Pool initializer: every kernel compilation of this process claimed
-    (``kernels.compile_claims``), so two processes never compile one kernel at once."""
-    from texgraph.kernels import compile_claims
-
-    try:
-        compile_claims.install(cached_kernels())
-    except Exception:  # noqa: BLE001  (the claims only save time: compile unclaimed)
-        pass
-
-
-def _run_pool(work: list[Job], processes: int) -> list[dict[str, Any]]:
-    """The jobs over ``processes`` spawned processes, one job at a time in ``schedule``
-    order. A job that needs a kernel another process is compiling is put off (deferred)
-    rather than waiting or compiling it too, and run again, waiting for the claims, once
-    every other job has started. A process that dies (a crash in a compiler) fails the jobs
-    it and the queue still held, with that reason, instead of the warm-up."""
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
-
-    queue, later, running, shares = list(schedule(work)), [], {}, []
-    ctx = multiprocessing.get_context("spawn")  # no fork of a threaded numba process
-    with ProcessPoolExecutor(processes, mp_context=ctx, initializer=_claim_kernels) as pool:
-        try:
-            while queue or later or running:
-                while len(running) < processes and (queue or later):
-                    job, defer = (queue.pop(0), True) if queue else (later.pop(0), False)
-                    running[pool.submit(_run_share, [job], defer)] = job
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for f in done:
-                    running.pop(f)
-                    shares.append(f.result())
-                    later += shares[-1]["deferred"]
-        except BrokenProcessPool as e:
-            lost = [*running.values(), *queue, *later]
-            shares.append({"compiled": set(), "loaded": set(), "reached": set(),
-                           "deferred": [], "failures": [f"{j.label}: {type(e).__name__}: {e}"
-                                                        for j in lost]})
-    return shares
+def cache_coverage() -> float:
+    """The share of the cached kernels (lazy ones aside) with an entry in numba's cache
+    folder: 0 on a fresh install, 1 after ``texgraph warmup``."""
+    names = set(cached_kernels()) - lazy_kernels()
+    kernels = cached_kernels()
+    have = sum(os.path.exists(kernels[n]._cache._cache_file._index_path) for n in names)
+    return have / max(len(names), 1)
 
 
 def warm_up(processes: int = 1, job_list: list[Job] | None = None,
-            everything: bool = False) -> Report:
+            everything: bool = False, spawn: bool = False) -> Report:
     """Run the warm-up jobs (``all_jobs(everything)``, or ``job_list``), over ``processes``
-    taking jobs one at a time in ``schedule`` order when > 1. Without ``everything`` the
-    lazy kernels no job reached are not reported as unreached."""
+    taking jobs one at a time in ``schedule`` order when > 1 or ``spawn`` (spawned processes
+    even for one: a helper compiling beside this process, whose own compilations should
+    then be claimed too, ``kernels.compile_claims``). Without ``everything`` the lazy
+    kernels no job reached are not reported as unreached."""
     t0 = time.perf_counter()
     work = all_jobs(everything) if job_list is None else job_list
     jobs = max(1, min(int(processes), len(work) or 1))
-    shares = [_run_share(work)] if jobs == 1 else _run_pool(work, jobs)
+    shares = [run_share(work)] if jobs == 1 and not spawn else run_pool(schedule(work), jobs)
     report = Report(jobs=len(work))
     reached: set[str] = set()
     for s in shares:

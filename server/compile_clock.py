@@ -1,4 +1,4 @@
-"""Seconds this process has spent compiling numba kernels, so a time budget can leave them out.
+"""Seconds each thread has spent in numba's compiler, so a time budget can leave them out.
 
 Why: a request's time budget (``timeout_s``) bounds the work a graph asks for, but the first
 use of a kernel after an install without ``texgraph warmup`` compiles it first, which takes
@@ -6,11 +6,13 @@ seconds to half a minute and is nobody's graph's fault. Measured before this clo
 page's first preview on a cold cache (bench/first_preview.py ``--cold``) was answered 504
 "time budget exceeded ... use a smaller size", the compilation still going on behind it.
 
-``seconds()`` is the total wall time of the outermost ``numba:compile`` events (numba's
-event API brackets each dispatcher's compilation of one signature; a kernel's callees
-compile inside its bracket) so far, the compilation in progress included. numba compiles
-under one process-wide lock, so the brackets never overlap: whichever thread compiles, a job
-waiting for the lock is held up just as long. ``install()`` registers the listener (once).
+``seconds(thread)`` is the total wall time of that thread's outermost ``numba:compiler_lock``
+events so far, the one in progress included. numba emits that event around every hold of
+its process-wide compiler lock, the wait for the lock included: compiling, loading a kernel
+from the cache, typing a call, and waiting for another thread's compilation or (the lock is
+held meanwhile, texgraph/kernels/compile_claims.py) for another process's claim. Per thread,
+so a job is granted only the time its own thread spent there, not the time other requests
+or the background warm-up spent compiling. ``install()`` registers the listener (once).
 """
 
 from __future__ import annotations
@@ -18,9 +20,18 @@ from __future__ import annotations
 import threading
 import time
 
-_state = {"depth": 0, "since": 0.0, "total": 0.0}
+_threads: dict[int, list[float]] = {}  # thread ident -> [depth, since, total]
 _lock = threading.Lock()
 _installed: list[bool] = []
+
+
+def _state() -> list[float]:
+    ident = threading.get_ident()
+    st = _threads.get(ident)
+    if st is None:
+        with _lock:
+            st = _threads.setdefault(ident, [0, 0.0, 0.0])
+    return st
 
 
 def install() -> None:
@@ -32,24 +43,29 @@ def install() -> None:
             return
 
         class _Listener(event.Listener):
+            # events fire in the thread that takes the lock: each thread edits its own entry
             def on_start(self, ev) -> None:
-                with _lock:
-                    if _state["depth"] == 0:
-                        _state["since"] = time.perf_counter()
-                    _state["depth"] += 1
+                st = _state()
+                if st[0] == 0:
+                    st[1] = time.perf_counter()
+                st[0] += 1
 
             def on_end(self, ev) -> None:
-                with _lock:
-                    _state["depth"] -= 1
-                    if _state["depth"] == 0:
-                        _state["total"] += time.perf_counter() - _state["since"]
+                st = _state()
+                if st[0] > 0:  # an end without its start (installed in between): ignored
+                    st[0] -= 1
+                    if st[0] == 0:
+                        st[2] += time.perf_counter() - st[1]
 
-        event.register("numba:compile", _Listener())
+        event.register("numba:compiler_lock", _Listener())
         _installed.append(True)
 
 
-def seconds() -> float:
-    """Compile seconds so far (0 before ``install``), the one in progress included."""
-    with _lock:
-        running = time.perf_counter() - _state["since"] if _state["depth"] else 0.0
-        return _state["total"] + running
+def seconds(thread: int | None = None) -> float:
+    """Seconds ``thread`` (an ident; default: this thread) has spent in numba's compiler
+    since ``install``, the stretch in progress included."""
+    st = _threads.get(threading.get_ident() if thread is None else thread)
+    if st is None:
+        return 0.0
+    depth, since, total = st
+    return total + (time.perf_counter() - since if depth > 0 else 0.0)

@@ -69,6 +69,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         else:
             svc.warmup.done.set()
         yield
+        svc.warmup.stop()
         svc.pool.shutdown()
 
     app = FastAPI(title="texgraph", version=texgraph.__version__, lifespan=lifespan,

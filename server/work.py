@@ -6,8 +6,9 @@
 handler submits its job and waits ``timeout_s``: a job still queued then is cancelled (503),
 a running one is answered with 504 while it finishes in the background, still holding its
 worker, so overruns cannot pile up past the bound. Kernel compilation does not count against
-the budget (server/compile_clock.py): while the process compiles, a job's deadline moves by
-the compile seconds, up to ``MAX_COMPILE_GRACE_S``. The texgraph kernels split their own
+the budget (server/compile_clock.py): a job's deadline moves by the seconds its thread
+spends in numba's compiler (compiling, or waiting for another thread's or process's
+compilation), up to ``MAX_COMPILE_GRACE_S``. The texgraph kernels split their own
 loops over texgraph.kernels.parallel's shared, core-sized pool.
 """
 
@@ -34,6 +35,10 @@ MAX_COMPILE_GRACE_S = 600.0  # every kernel from cold takes well under this
 CLIENT: contextvars.ContextVar[str] = contextvars.ContextVar("texgraph_client", default="")
 
 
+class _OverBudget(Exception):
+    """A job's time budget ran out (told apart from a TimeoutError the job raised)."""
+
+
 class WorkPool:
     """``workers`` threads taking jobs fairly: round-robin over the clients with jobs queued
     (``CLIENT``, as server/access.py ``client_key`` records it: the remote address, or a
@@ -44,14 +49,14 @@ class WorkPool:
 
     def __init__(self, workers: int, max_queue: int, timeout_s: float,
                  per_client: int | None = None,
-                 compile_seconds: Callable[[], float] | None = None):
+                 compile_seconds: Callable[[int], float] | None = None):
         self.workers, self.max_queue, self.timeout_s = workers, max_queue, timeout_s
         if compile_seconds is None:
             from . import compile_clock
 
             compile_clock.install()
             compile_seconds = compile_clock.seconds
-        self.compile_seconds = compile_seconds  # not counted against timeout_s
+        self.compile_seconds = compile_seconds  # per thread: not counted against timeout_s
         self.per_client = per_client or max(1, workers - 1)
         self._slots = threading.BoundedSemaphore(workers + max_queue)
         self._lock = threading.Lock()
@@ -77,9 +82,12 @@ class WorkPool:
                 "max_concurrent, max_queue); retry shortly")), headers={"Retry-After": "1"})
         submitted = time.perf_counter()
         started: list[float] = []
+        worker: list[tuple[int, float]] = []  # (thread ident, its compile seconds at start)
 
         def job():
             started.append(time.perf_counter())
+            ident = threading.get_ident()
+            worker.append((ident, self.compile_seconds(ident)))
             return fn()
 
         fut: Future = Future()
@@ -90,8 +98,8 @@ class WorkPool:
             self._queues.setdefault(CLIENT.get(), deque()).append((fut, job))
             self._cv.notify()
         try:
-            result = self._wait(fut, submitted, timeout)
-        except FutureTimeout:
+            result = self._wait(fut, submitted, timeout, worker)
+        except _OverBudget:
             if fut.cancel():
                 raise ApiError(503, "server busy", Problem(None, None, (
                     f"waited {timeout:g} s for a free worker (limit timeout_s); retry "
@@ -103,18 +111,27 @@ class WorkPool:
                 "smaller size or a simpler graph"))) from None
         return result, (started[0] - submitted) if started else 0.0
 
-    def _wait(self, fut: Future, submitted: float, timeout: float) -> Any:
+    def _wait(self, fut: Future, submitted: float, timeout: float,
+              worker: list[tuple[int, float]]) -> Any:
         """``fut``'s result within ``timeout`` seconds of ``submitted`` plus the seconds the
-        process spent compiling kernels meanwhile (at most MAX_COMPILE_GRACE_S)."""
-        c0 = self.compile_seconds()
+        job's own thread has spent in numba's compiler since it started (at most
+        MAX_COMPILE_GRACE_S; ``worker`` gets (thread, compile seconds) at its start)."""
+        def grace() -> float:
+            if not worker:
+                return 0.0  # still queued
+            ident, c0 = worker[0]
+            return min(self.compile_seconds(ident) - c0, MAX_COMPILE_GRACE_S)
+
         while True:
-            grace = min(self.compile_seconds() - c0, MAX_COMPILE_GRACE_S)
-            left = submitted + timeout + grace - time.perf_counter()
+            given = grace()
+            left = submitted + timeout + given - time.perf_counter()
             try:  # at least a short wait: no spinning while a compilation runs on
                 return fut.result(timeout=max(left, 0.05))
             except FutureTimeout:
-                if min(self.compile_seconds() - c0, MAX_COMPILE_GRACE_S) <= grace:
-                    raise  # no compilation since: the budget is spent
+                if fut.done():  # done meanwhile, or the job raised a TimeoutError itself
+                    return fut.result()
+                if grace() <= given:
+                    raise _OverBudget from None  # no compilation since: the budget is spent
 
     def _start_threads(self) -> None:
         """Workers, started on first use and again after a shutdown (app restarts); under
@@ -193,6 +210,11 @@ class Warmup:
         self.error: str | None = None
         self.use_helper = helper
         self.helper: dict | None = None
+        self._stop = threading.Event()
+
+    def stop(self) -> None:
+        """At shutdown: end the helper process, if one runs, instead of waiting for it."""
+        self._stop.set()
 
     def start(self, graphs: dict[str, dict]) -> threading.Thread | None:
         """Warm up on ``graphs`` (name -> data: the examples, first the one the editor opens
@@ -212,8 +234,13 @@ class Warmup:
         t0 = time.perf_counter()
         engine = Engine(cache_bytes=8 << 20)  # private: keeps the shared cache clean
         try:
-            self._helper(graph_jobs(graphs))
+            try:
+                self._helper(graph_jobs(graphs))
+            except BaseException as e:  # noqa: BLE001  (SIGINT in the helper included)
+                log.warning("warm-up helper failed: %s: %s", type(e).__name__, e)
             for job in graph_jobs(graphs):
+                if self._stop.is_set():
+                    return
                 try:
                     run_job(job, engine)
                 except Exception as e:  # noqa: BLE001  (a failed warm-up only costs speed)
@@ -234,11 +261,7 @@ class Warmup:
             return
         if not compile_claims.install(warmup.cached_kernels()):
             return  # unclaimed, both processes would compile the same kernels
-        try:
-            report = warmup.warm_up(1, job_list=jobs, spawn=True)
-        except Exception as e:  # noqa: BLE001  (the in-process pass compiles what is left)
-            log.warning("warm-up helper failed: %s: %s", type(e).__name__, e)
-            return
+        report = warmup.warm_up(1, job_list=jobs, spawn=True, stop=self._stop)
         self.helper = report.to_dict()
         log.info("warm-up helper compiled %d kernels in %.1f s", len(report.compiled),
                  report.seconds)

@@ -252,8 +252,9 @@ if __name__ == "__main__":
     ks = warmup.cached_kernels()
     here = {n: (sum(d.stats.cache_misses.values()), sum(d.stats.cache_hits.values()))
             for n, d in ks.items() if d.signatures}
+    claimed = all(getattr(d, "_texgraph_claimed", False) for d in ks.values())
     print(json.dumps({"before": before, "after": warmup.cache_coverage(), "helper": w.helper,
-                      "error": w.error, "here": here}))
+                      "error": w.error, "here": here, "claimed": claimed}))
 """
 
 
@@ -264,9 +265,32 @@ def test_a_cold_service_warm_up_compiles_in_a_helper_and_loads_here(tmp_path):
     assert res["before"] == 0.0 and res["after"] > 0.0 and res["error"] is None, res
     helper = res["helper"]
     assert helper is not None and helper["failures"] == [] and helper["compiled"], res
+    assert res["claimed"]  # this process's compilations are claimed too (beside the helper)
     # every kernel this process called, the helper had compiled: loaded here, not compiled
     # (the helpers only inlined into them are never loaded on their own)
     assert "renderer.tonemap.finish_srgb8_kernel" in res["here"]
     assert set(res["here"]) <= set(helper["compiled"]), res
     for name, (misses, hits) in res["here"].items():
         assert misses == 0 and hits > 0, (name, misses, hits)
+
+
+STOP = """
+import json, multiprocessing, threading
+from texgraph import warmup
+
+if __name__ == "__main__":
+    jobs = warmup.example_jobs()  # cold: far more than a few seconds of compiling
+    stop = threading.Event()
+    threading.Timer(4.0, stop.set).start()
+    r = warmup.warm_up(1, job_list=jobs, spawn=True, stop=stop)
+    print(json.dumps({"jobs": len(jobs), "unrun": r.stopped, "failures": r.failures,
+                      "alive": len(multiprocessing.active_children())}))
+"""
+
+
+def test_a_stopped_helper_pool_ends_its_process_instead_of_waiting(tmp_path):
+    """A service shutting down sets the warm-up's stop event: the helper process is ended
+    and warm_up returns without running the rest (no failures reported for them)."""
+    res = _run_script(tmp_path, STOP)
+    assert res["alive"] == 0 and res["failures"] == [], res
+    assert 0 < len(res["unrun"]) <= res["jobs"], res  # left unrun, not waited for

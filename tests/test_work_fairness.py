@@ -139,8 +139,8 @@ def test_the_client_is_the_requests_address():
 
 def test_kernel_compilation_does_not_count_against_the_time_budget():
     """A job that compiles a fresh numba function takes longer than its 20 ms budget, and
-    is answered (its compile seconds move the deadline); the same overrun without any
-    compilation is a 504. The clock is server/compile_clock.py's, on numba's events."""
+    is answered (its thread's compile seconds move the deadline); the same overrun without
+    any compilation is a 504. The clock is server/compile_clock.py's, on numba's events."""
     from numba import njit
 
     from server import compile_clock
@@ -153,15 +153,18 @@ def test_kernel_compilation_does_not_count_against_the_time_budget():
             s += (i % 7) * 0.5 if i % 3 else i ** 0.5
         return s
 
+    seen = {}
+
     def compiles():
+        seen["thread"] = threading.get_ident()
+        seen["c0"] = compile_clock.seconds()  # this (the worker's) thread's clock
         return njit(series)(10)  # a new dispatcher each call: numba compiles it (no cache)
 
-    c0 = compile_clock.seconds()
     t0 = time.perf_counter()
     value, _ = pool.run(compiles)
     took = time.perf_counter() - t0
     assert value == pytest.approx(series(10), rel=1e-12)
-    compiled = compile_clock.seconds() - c0
+    compiled = compile_clock.seconds(seen["thread"]) - seen["c0"]
     assert compiled > 0.02 and took > 0.02, (compiled, took)  # really over the budget
     with pytest.raises(ApiError) as e:
         pool.run(lambda: time.sleep(0.3))
@@ -169,30 +172,41 @@ def test_kernel_compilation_does_not_count_against_the_time_budget():
     pool.shutdown()
 
 
-def test_the_compile_grace_is_bounded_and_only_while_compiling(monkeypatch):
-    """A fake compile clock: seconds compiled during the job extend its deadline, seconds
-    compiled before it do not, and the grace stops at MAX_COMPILE_GRACE_S."""
+def test_the_compile_grace_is_bounded_and_only_the_jobs_own_thread(monkeypatch):
+    """A fake per-thread compile clock: seconds the job's thread compiles extend its
+    deadline; seconds compiled before the job, or by other threads meanwhile, do not; the
+    grace stops at MAX_COMPILE_GRACE_S; a TimeoutError the job raises is its own, not a 504."""
     import server.work as work
 
-    clock = {"s": 100.0}  # 100 compile seconds before the jobs: no grace from those
-    pool = WorkPool(1, 1, 0.05, compile_seconds=lambda: clock["s"])
+    clock: dict[int, float] = {}
+    other = -1  # another thread's clock: never granted
+    pool = WorkPool(1, 1, 0.2, compile_seconds=lambda ident: clock.get(ident, 0.0))
 
-    def compiling_for(seconds, wall):
+    def compiling_for(wall, here=True):
         def job():
+            me = threading.get_ident() if here else other
+            clock[me] = clock.get(me, 0.0) + 100.0  # compiled before this stretch: no grace
             t_end = time.perf_counter() + wall
             while time.perf_counter() < t_end:
-                clock["s"] += seconds * 0.01 / wall
                 time.sleep(0.01)
+                clock[me] += 0.011  # compiling the whole time (a little faster than wall)
             return "done"
         return job
 
-    assert pool.run(compiling_for(0.4, 0.4))[0] == "done"  # 0.4 s compiling: answered
+    assert pool.run(compiling_for(0.8))[0] == "done"  # 0.8 s compiling: answered
     with pytest.raises(ApiError) as e:
-        pool.run(lambda: time.sleep(0.3))  # no compilation: 504
+        pool.run(compiling_for(0.8, here=False))  # another thread compiling: 504
     assert e.value.status == 504
-    time.sleep(0.3)  # the overrun finishes
+    time.sleep(0.8)  # the overrun finishes
     monkeypatch.setattr(work, "MAX_COMPILE_GRACE_S", 0.1)
     with pytest.raises(ApiError) as e:
-        pool.run(compiling_for(0.6, 0.6))  # compiling, but past the grace's bound
+        pool.run(compiling_for(0.8))  # compiling, but past the grace's bound
     assert e.value.status == 504
+    time.sleep(0.8)
+
+    def times_out():
+        raise TimeoutError("an upstream read timed out")
+
+    with pytest.raises(TimeoutError, match="upstream"):
+        pool.run(times_out)
     pool.shutdown()

@@ -49,7 +49,8 @@ class Report:
     """What a warm-up did: seconds, jobs run, kernels compiled (cache misses: numba counts
     one before compiling, so a compilation cut short by a claim counts too) and loaded
     (cache hits), kernels no job reached, the jobs that failed (label: error) and those put
-    off while another process compiled a kernel they need (labels; each ran again)."""
+    off while another process compiled a kernel they need (labels; each ran again), and
+    those a ``stop`` left unrun."""
 
     seconds: float = 0.0
     jobs: int = 0
@@ -58,12 +59,13 @@ class Report:
     unreached: set[str] = field(default_factory=set)
     failures: list[str] = field(default_factory=list)
     deferred: list[str] = field(default_factory=list)
+    stopped: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {"seconds": round(self.seconds, 3), "jobs": self.jobs,
                 "compiled": sorted(self.compiled), "loaded": sorted(self.loaded),
                 "unreached": sorted(self.unreached), "failures": list(self.failures),
-                "deferred": list(self.deferred)}
+                "deferred": list(self.deferred), "stopped": list(self.stopped)}
 
 
 def _images() -> list[str]:
@@ -266,16 +268,17 @@ def cache_coverage() -> float:
 
 
 def warm_up(processes: int = 1, job_list: list[Job] | None = None,
-            everything: bool = False, spawn: bool = False) -> Report:
+            everything: bool = False, spawn: bool = False, stop=None) -> Report:
     """Run the warm-up jobs (``all_jobs(everything)``, or ``job_list``), over ``processes``
     taking jobs one at a time in ``schedule`` order when > 1 or ``spawn`` (spawned processes
     even for one: a helper compiling beside this process, whose own compilations should
     then be claimed too, ``kernels.compile_claims``). Without ``everything`` the lazy
-    kernels no job reached are not reported as unreached."""
+    kernels no job reached are not reported as unreached. ``stop`` (a threading.Event) ends
+    spawned processes early (``warmup_pool.run_pool``)."""
     t0 = time.perf_counter()
     work = all_jobs(everything) if job_list is None else job_list
     jobs = max(1, min(int(processes), len(work) or 1))
-    shares = [run_share(work)] if jobs == 1 and not spawn else run_pool(schedule(work), jobs)
+    shares = [run_share(work)] if jobs == 1 and not spawn else run_pool(schedule(work), jobs, stop)
     report = Report(jobs=len(work))
     reached: set[str] = set()
     for s in shares:
@@ -284,6 +287,7 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None,
         reached |= s["reached"]
         report.failures += s["failures"]
         report.deferred += [j.label for j in s["deferred"]]
+        report.stopped += [j.label for j in s.get("stopped", [])]
     report.unreached = set(cached_kernels()) - reached
     if job_list is None and not everything:
         report.unreached -= lazy_kernels()

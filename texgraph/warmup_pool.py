@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -51,7 +52,10 @@ def cached_kernels() -> dict[str, Any]:
     for info in pkgutil.walk_packages(texgraph.__path__, "texgraph."):
         if info.name.split(".")[-1] in ("cli", "__main__"):
             continue
-        module = importlib.import_module(info.name)
+        try:
+            module = importlib.import_module(info.name)
+        except ImportError:  # an optional extra not installed ([export]): no kernels there
+            continue
         for name, obj in vars(module).items():
             if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == module.__name__ \
                     and type(obj._cache).__name__ != "NullCache":
@@ -111,13 +115,15 @@ def claim_kernels() -> None:
         pass
 
 
-def run_pool(work: list[Job], processes: int) -> list[dict[str, Any]]:
+def run_pool(work: list[Job], processes: int,
+             stop: threading.Event | None = None) -> list[dict[str, Any]]:
     """The jobs over ``processes`` spawned processes, one job at a time in the order given
     (texgraph.warmup.schedule's). A job that needs a kernel another process is compiling is
     put off (deferred) rather than waiting or compiling it too, and run again, waiting for
     the claims, once every other job has started. A process that dies (a crash in a
     compiler) fails the jobs it and the queue still held, with that reason, instead of the
-    warm-up."""
+    warm-up. ``stop`` set: the processes are terminated and the jobs not done are dropped
+    (a service shutting down must not wait for a compilation)."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
@@ -130,16 +136,27 @@ def run_pool(work: list[Job], processes: int) -> list[dict[str, Any]]:
                 while len(running) < processes and (queue or later):
                     job, defer = (queue.pop(0), True) if queue else (later.pop(0), False)
                     running[pool.submit(run_share, [job], defer)] = job
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                done, _ = wait(running, timeout=0.2, return_when=FIRST_COMPLETED)
+                if stop is not None and stop.is_set():
+                    for proc in list(getattr(pool, "_processes", {}).values()):
+                        proc.terminate()  # no public way to end a worker mid-job
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    shares.append(_share(stopped=[*running.values(), *queue, *later]))
+                    break
                 for f in done:
                     running.pop(f)
                     shares.append(f.result())
                     later += shares[-1]["deferred"]
         except BrokenProcessPool as e:
             lost = [*running.values(), *queue, *later]
-            shares.append({"compiled": set(), "loaded": set(), "reached": set(),
-                           "deferred": [], "failures": [f"{j.label}: {type(e).__name__}: {e}"
-                                                        for j in lost]})
+            shares.append(_share(failures=[f"{j.label}: {type(e).__name__}: {e}"
+                                           for j in lost]))
     return shares
+
+
+def _share(failures: list[str] | None = None, stopped: list[Job] | None = None) -> dict:
+    """A share of no process's: jobs that failed or were stopped before they ran."""
+    return {"compiled": set(), "loaded": set(), "reached": set(), "deferred": [],
+            "failures": failures or [], "stopped": stopped or []}
 
 

@@ -233,12 +233,13 @@ class Warmup:
 
         t0 = time.perf_counter()
         engine = Engine(cache_bytes=8 << 20)  # private: keeps the shared cache clean
+        jobs = graph_jobs(graphs)
         try:
             try:
-                self._helper(graph_jobs(graphs))
+                self._helper(jobs)
             except BaseException as e:  # noqa: BLE001  (SIGINT in the helper included)
                 log.warning("warm-up helper failed: %s: %s", type(e).__name__, e)
-            for job in graph_jobs(graphs):
+            for job in jobs:
                 if self._stop.is_set():
                     return
                 try:

@@ -115,21 +115,31 @@ def test_a_claimed_kernel_is_deferred_then_waited_for_and_loaded_not_compiled(tm
     assert waiter["returned_at"] >= holder["released_at"] - 0.05
 
 
-SHARE = """
-import fcntl, json, os, sys
-import texgraph  # noqa: F401
+HOLD = """
+import fcntl, os
+from texgraph.kernels import compile_claims
+
+
+def hold_every_claim(kernels):
+    \"\"\"As another process compiling everything: a second open file holds each claim.\"\"\"
+    compile_claims.folder().mkdir(parents=True, exist_ok=True)
+    fds = []
+    for name in kernels:
+        fd = os.open(compile_claims.folder() / f"{name}.lock", os.O_RDONLY | os.O_CREAT)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        fds.append(fd)
+    return fds
+"""
+
+SHARE = HOLD + """
+import json
 from texgraph import warmup
 from texgraph.kernels import compile_claims
 
 kernels = warmup.cached_kernels()
 assert compile_claims.install(kernels)
 job = next(j for j in warmup.all_jobs() if j.label == "constant defaults")
-# another process compiling everything: a second open file holds each claim
-fds = []
-for name in kernels:
-    fd = os.open(compile_claims.folder() / f"{name}.lock", os.O_RDWR | os.O_CREAT)
-    fcntl.flock(fd, fcntl.LOCK_EX)
-    fds.append(fd)
+fds = hold_every_claim(kernels)
 first = warmup.run_share([job], defer=True)
 for fd in fds:
     os.close(fd)
@@ -140,10 +150,7 @@ print(json.dumps({"first": [len(first["deferred"]), first["failures"]],
 
 
 def test_the_warm_up_puts_off_a_job_whose_kernel_is_claimed_and_does_not_fail_it(tmp_path):
-    p = subprocess.run([sys.executable, "-c", SHARE], env=_env(tmp_path), cwd=ROOT,
-                       capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, p.stderr[-3000:]
-    res = json.loads(p.stdout.strip().splitlines()[-1])
+    res = _run_script(tmp_path, SHARE)
     assert res["first"] == [1, []], res  # put off, not failed
     assert res["again"] == [0, []], res  # claims free: it ran
 
@@ -197,21 +204,16 @@ def test_a_claim_that_cannot_be_taken_compiles_unclaimed_instead_of_failing(monk
     assert cc._held == set()
 
 
-POOL = """
-import fcntl, json, os, sys, threading
+POOL = HOLD + """
+import json
 import concurrent.futures as cf
 from texgraph import warmup
 from texgraph.kernels import compile_claims
 
 if __name__ == "__main__":
     kernels = warmup.cached_kernels()
-    compile_claims.folder().mkdir(parents=True, exist_ok=True)
     jobs = [j for j in warmup.all_jobs() if j.label in ("checker defaults", "bricks defaults")]
-    fds = []  # another process compiling everything: each claim held by this process
-    for name in kernels:
-        fd = os.open(compile_claims.folder() / f"{name}.lock", os.O_RDONLY | os.O_CREAT)
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        fds.append(fd)
+    fds = hold_every_claim(kernels)
     real_wait = cf.wait
 
     def wait(fs, **kw):  # the claims end once a job came back put off

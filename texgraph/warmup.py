@@ -26,7 +26,6 @@ render uses are lazy (``LAZY_MODULES``): compiled on first use unless ``everythi
 from __future__ import annotations
 
 import base64
-import os
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ from texgraph.warmup_pool import (  # noqa: F401  (Job, run_job, cached_kernels:
     SIZE,
     Job,
     cached_kernels,
+    on_disk,
     run_job,
     run_pool,
     run_share,
@@ -261,10 +261,9 @@ def schedule(jobs: list[Job]) -> list[Job]:
 def cache_coverage() -> float:
     """The share of the cached kernels (lazy ones aside) with an entry in numba's cache
     folder: 0 on a fresh install, 1 after ``texgraph warmup``."""
-    names = set(cached_kernels()) - lazy_kernels()
     kernels = cached_kernels()
-    have = sum(os.path.exists(kernels[n]._cache._cache_file._index_path) for n in names)
-    return have / max(len(names), 1)
+    names = set(kernels) - lazy_kernels()
+    return sum(on_disk(kernels[n]) for n in names) / max(len(names), 1)
 
 
 def warm_up(processes: int = 1, job_list: list[Job] | None = None,
@@ -287,7 +286,7 @@ def warm_up(processes: int = 1, job_list: list[Job] | None = None,
         reached |= s["reached"]
         report.failures += s["failures"]
         report.deferred += [j.label for j in s["deferred"]]
-        report.stopped += [j.label for j in s.get("stopped", [])]
+        report.stopped += [j.label for j in s["stopped"]]
     report.unreached = set(cached_kernels()) - reached
     if job_list is None and not everything:
         report.unreached -= lazy_kernels()

@@ -63,6 +63,11 @@ def cached_kernels() -> dict[str, Any]:
     return out
 
 
+def on_disk(dispatcher) -> bool:
+    """Whether numba's cache folder holds an entry (an index) for this kernel."""
+    return os.path.exists(dispatcher._cache._cache_file._index_path)
+
+
 def _kernel_stats() -> tuple[set[str], set[str], set[str]]:
     """(compiled, loaded, reached) kernel names in this process so far. A kernel is reached
     when it holds a signature here or has a cache index on disk: a helper called only from
@@ -73,7 +78,7 @@ def _kernel_stats() -> tuple[set[str], set[str], set[str]]:
             compiled.add(name)
         if sum(d.stats.cache_hits.values()):
             loaded.add(name)
-        if d.signatures or os.path.exists(d._cache._cache_file._index_path):
+        if d.signatures or on_disk(d):
             reached.add(name)
     return compiled, loaded, reached
 
@@ -100,8 +105,7 @@ def run_share(jobs: list[Job], defer: bool = False) -> dict[str, Any]:
         elif error:
             failures.append(error)
     compiled, loaded, reached = _kernel_stats()
-    return {"compiled": compiled, "loaded": loaded, "reached": reached, "failures": failures,
-            "deferred": deferred}
+    return _share(compiled, loaded, reached, failures, deferred)
 
 
 def claim_kernels() -> None:
@@ -154,9 +158,12 @@ def run_pool(work: list[Job], processes: int,
     return shares
 
 
-def _share(failures: list[str] | None = None, stopped: list[Job] | None = None) -> dict:
-    """A share of no process's: jobs that failed or were stopped before they ran."""
-    return {"compiled": set(), "loaded": set(), "reached": set(), "deferred": [],
-            "failures": failures or [], "stopped": stopped or []}
+def _share(compiled=frozenset(), loaded=frozenset(), reached=frozenset(),
+           failures: list[str] | None = None, deferred: list[Job] | None = None,
+           stopped: list[Job] | None = None) -> dict[str, Any]:
+    """What a share of the jobs did, as plain data (picklable): kernel names compiled,
+    loaded and reached, failures, the jobs put off and those a stop left unrun."""
+    return {"compiled": set(compiled), "loaded": set(loaded), "reached": set(reached),
+            "failures": failures or [], "deferred": deferred or [], "stopped": stopped or []}
 
 
